@@ -1,0 +1,113 @@
+"""Significance tests for blocked designs (runs = blocks, rules = treatments), as in the paper.
+
+- `quade_test`: Quade's omnibus test (Quade 1979; Conover 1999, pp. 373-380). No maintained
+  Python library has it, so it is implemented here and checked against Conover's worked example.
+- `quade_posthoc`: pairwise p-values, scikit-posthocs' `posthoc_quade` (t distribution).
+- `randomized_anova`: a permutation (randomised) one-way repeated-measures ANOVA with
+  `scipy.stats.permutation_test`, permuting the rule labels within each run.
+- `ranking`: rules ordered by mean, '>' where the post-hoc test separates neighbours at alpha,
+  '~' where it does not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import stats as sps
+
+from ..errors import ParameterError
+
+
+@dataclass(frozen=True)
+class QuadeResult:
+    statistic: float  # Quade's F
+    df_num: int  # k - 1
+    df_den: int  # (b - 1)(k - 1)
+    pvalue: float
+
+
+def _blocks(data: np.ndarray) -> np.ndarray:
+    data = np.asarray(data, dtype=np.float64)
+    if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] < 2:
+        raise ParameterError(f"need a (blocks >= 2) x (treatments >= 2) table, got {data.shape}")
+    if not np.all(np.isfinite(data)):
+        raise ParameterError("the table holds non-finite values")
+    return data
+
+
+def quade_test(data: np.ndarray) -> QuadeResult:
+    """Quade's test on a (b blocks x k treatments) table.
+
+    R_ij: rank within block i (mid-ranks for ties); Q_i: rank of block i's range;
+    S_ij = Q_i (R_ij - (k + 1)/2); A = sum S_ij^2; B = (1/b) sum_j S_j^2;
+    F = (b - 1) B / (A - B) ~ F(k - 1, (b - 1)(k - 1)).
+    """
+    y = _blocks(data)
+    b, k = y.shape
+    ranks = sps.rankdata(y, axis=1)
+    q = sps.rankdata(y.max(axis=1) - y.min(axis=1))
+    s = q[:, None] * (ranks - (k + 1) / 2.0)
+    a_total = float(np.sum(s**2))
+    b_treat = float(np.sum(s.sum(axis=0) ** 2) / b)
+    df_num, df_den = k - 1, (b - 1) * (k - 1)
+    if a_total == 0.0:  # every block constant: no evidence of any difference
+        return QuadeResult(float("nan"), df_num, df_den, 1.0)
+    if math.isclose(a_total, b_treat, rel_tol=1e-12):
+        # all blocks rank the treatments identically: Conover's exact p = (1/k!)^(b-1)
+        return QuadeResult(float("inf"), df_num, df_den,
+                           float(math.exp(-(b - 1) * math.lgamma(k + 1))))
+    f = (b - 1) * b_treat / (a_total - b_treat)
+    return QuadeResult(float(f), df_num, df_den, float(sps.f.sf(f, df_num, df_den)))
+
+
+def quade_posthoc(data: np.ndarray) -> np.ndarray:
+    """Pairwise Quade p-values (k x k), scikit-posthocs `posthoc_quade`, no adjustment (a
+    protected test: read only after a significant omnibus test)."""
+    import scikit_posthocs as sp
+
+    y = _blocks(data)
+    return np.asarray(sp.posthoc_quade(y, dist="t"), dtype=np.float64)
+
+
+def _rm_anova_f(*samples: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Repeated-measures F for k samples of b paired blocks (vectorised along `axis`)."""
+    y = np.stack([np.moveaxis(s, axis, -1) for s in samples], axis=-2)  # (..., k, b)
+    k, b = y.shape[-2], y.shape[-1]
+    grand = y.mean(axis=(-2, -1), keepdims=True)
+    ss_treat = b * np.sum((y.mean(axis=-1, keepdims=True) - grand) ** 2, axis=(-2, -1))
+    ss_block = k * np.sum((y.mean(axis=-2, keepdims=True) - grand) ** 2, axis=(-2, -1))
+    ss_total = np.sum((y - grand) ** 2, axis=(-2, -1))
+    ss_err = np.maximum(ss_total - ss_treat - ss_block, 1e-300)
+    return (ss_treat / (k - 1)) / (ss_err / ((k - 1) * (b - 1)))
+
+
+@dataclass(frozen=True)
+class AnovaResult:
+    statistic: float
+    pvalue: float
+    n_resamples: int
+
+
+def randomized_anova(data: np.ndarray, n_resamples: int = 9999, seed: int = 0) -> AnovaResult:
+    """Permutation test of 'no rule effect' on a (b x k) table, labels permuted within blocks."""
+    y = _blocks(data)
+    res = sps.permutation_test([y[:, j] for j in range(y.shape[1])], _rm_anova_f,
+                               permutation_type="samples", vectorized=True,
+                               n_resamples=int(n_resamples), alternative="greater",
+                               rng=np.random.default_rng(seed))
+    return AnovaResult(float(res.statistic), float(res.pvalue), int(n_resamples))
+
+
+def ranking(means: Sequence[float], names: Sequence[str], pvalues: np.ndarray,
+            alpha: float = 0.05) -> str:
+    """'SSin > SSnn ~ SSii ...': descending means, '~' between neighbours that the post-hoc
+    test does not separate at `alpha`."""
+    order = np.argsort(-np.asarray(means), kind="stable")
+    parts = [names[order[0]]]
+    for prev, cur in zip(order[:-1], order[1:]):
+        parts.append("~" if pvalues[prev, cur] >= alpha else ">")
+        parts.append(names[cur])
+    return " ".join(parts)

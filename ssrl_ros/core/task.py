@@ -1,0 +1,57 @@
+"""The task's joint space and reward (SPEC §2, §3; eq. 12).
+
+Network outputs o in [0, 1] map linearly onto each joint's range; the reward compares the
+action, as the reward node receives it (radians), with the target in scaled joint space. The
+batch engine computes its reward through exactly these functions, so a graph run over DDS and
+the batch engine agree to the last bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .jit import kernel
+
+
+@kernel
+def to_unit(q, lower, upper, out):
+    """t_j = (q_j - lo_j) / (hi_j - lo_j) for the first len(out) joints."""
+    for j in range(out.shape[0]):
+        out[j] = (q[j] - lower[j]) / (upper[j] - lower[j])
+
+
+@kernel
+def from_unit(o, lower, upper, out):
+    """q_j = lo_j + o_j (hi_j - lo_j): a network output as joint angles (radians)."""
+    for j in range(o.shape[0]):
+        out[j] = lower[j] + o[j] * (upper[j] - lower[j])
+
+
+@kernel
+def reward_eq12(t, s):
+    """r = 1 - (1/J) sum_j |t_j - s_j|   (eq. 12); in [0, 1] when t, s are in [0, 1]."""
+    total = 0.0
+    for j in range(t.shape[0]):
+        total += abs(t[j] - s[j])
+    return 1.0 - total / t.shape[0]
+
+
+@kernel
+def reward_of_joints(q_target, q_action, lower, upper, t_buf, s_buf):
+    """Eq. 12 for an action and a target given as joint angles (radians)."""
+    to_unit(q_target, lower, upper, t_buf)
+    to_unit(q_action, lower, upper, s_buf)
+    return reward_eq12(t_buf, s_buf)
+
+
+def joint_reward(q_target: np.ndarray, q_action: np.ndarray, lower: np.ndarray,
+                 upper: np.ndarray) -> float:
+    """Eq. 12 for joint vectors of equal length J (radians); what the reward node publishes."""
+    q_target = np.ascontiguousarray(q_target, dtype=np.float64)
+    q_action = np.ascontiguousarray(q_action, dtype=np.float64)
+    n = q_target.shape[0]
+    if q_action.shape[0] != n:
+        raise ValueError(f"action has {q_action.shape[0]} joints, target {n}")
+    buf = np.empty((2, n))
+    return float(reward_of_joints(q_target, q_action, np.ascontiguousarray(lower[:n]),
+                                  np.ascontiguousarray(upper[:n]), buf[0], buf[1]))
