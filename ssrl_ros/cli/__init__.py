@@ -1,0 +1,1 @@
+"""Command-line adapters: parse, call the core, turn its errors into exit codes."""

@@ -1,0 +1,282 @@
+"""`ssrl`: data sets, the paper's experiment and its report, from the command line.
+
+    ssrl dataset --kind 6x6 --seed 0 --out 6x6.csv
+    ssrl experiment [--kinds 6x6,30x3] [--rules SSin,RSnn] [--runs 50] [--trials 20000] --out DIR
+    ssrl report DIR
+
+Exit codes: 0 success, 1 a file problem, 2 a usage error (one line on stderr says which).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .. import __version__
+from ..errors import OutputExistsError, ParameterError, SsrlError, UsageError
+from .progress import ProgressBar
+
+PROG = "ssrl"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _csv_list(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _interval(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LOW,HIGH (e.g. 0.25,0.5), got '{text}'")
+    return lo, hi
+
+
+def _layout(args: argparse.Namespace):
+    from ..core.datasets import get_layout
+
+    return get_layout(args.preset, args.phase_a, args.phase_b)
+
+
+def _add_phase_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", default=None,
+                   help="phase layout preset: adjacent (default) or opposite")
+    p.add_argument("--phase-a", type=_interval, default=None, metavar="LO,HI",
+                   help="phase A joint interval as fractions of each joint's range")
+    p.add_argument("--phase-b", type=_interval, default=None, metavar="LO,HI",
+                   help="phase B joint interval")
+
+
+def _prepare_output(path: Path, force: bool, is_dir: bool) -> None:
+    if path.exists():
+        if not force:
+            raise OutputExistsError(f"{path} exists; use --force to overwrite it")
+        if is_dir and not path.is_dir():
+            raise OutputExistsError(f"{path} exists and is not a folder")
+    if is_dir:
+        path.mkdir(parents=True, exist_ok=True)
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+
+# --- ssrl dataset --------------------------------------------------------------------------
+
+
+def cmd_dataset(args: argparse.Namespace) -> int:
+    from ..core.datasets import FEATURE_NAMES, generate_dataset, get_kind
+    from ..core.robot import puma560
+    from ..core.seeding import generator, run_seeds
+
+    kind = get_kind(args.kind)
+    layout = _layout(args)
+    out = Path(args.out)
+    suffix = out.suffix.lower()
+    if suffix not in (".csv", ".npz"):
+        raise UsageError(f"--out must end in .csv or .npz, got '{out.name}'")
+    _prepare_output(out, args.force, is_dir=False)
+    ds = generate_dataset(kind, args.trials, generator(run_seeds(args.seed, args.run).data), layout)
+    names = puma560().joint_names
+    columns = (["trial", "phase"] + ["pos_x_m", "pos_y_m", "pos_z_m"]
+               + ["quat_x", "quat_y", "quat_z", "quat_w"] + kind.input_names()
+               + [f"t_{n}" for n in names[: kind.n_joints]] + [f"q_{n}_rad" for n in names])
+    table = np.column_stack([np.arange(ds.trials), ds.phase(), ds.position, ds.quaternion,
+                             ds.inputs, ds.targets, ds.joints])
+    meta = {"kind": kind.name, "seed": args.seed, "run": args.run, "trials": ds.trials,
+            "change": ds.change, "phase_preset": layout.name, "phase_a": list(layout.phase_a),
+            "phase_b": list(layout.phase_b), "features": list(FEATURE_NAMES[: kind.n_features]),
+            "digits": kind.digits, "bits": kind.bits, "version": __version__}
+    if suffix == ".csv":
+        header = [
+            f"ssrl_ros data set {json.dumps(meta)}",
+            "trial: index; phase: 0 = A, 1 = B (from trial 'change'); pos_*: end-effector "
+            "position (m); quat_*: orientation (x, y, z, w);",
+            "in_*: network inputs in [0,1] (discrete kinds: bit b of a feature, most significant "
+            "first); t_*: scaled joint targets in [0,1]; q_*_rad: true joint angles (rad).",
+            ",".join(columns),
+        ]
+        fmt = ["%d", "%d"] + ["%.17g"] * (len(columns) - 2)
+        np.savetxt(out, table, delimiter=",", header="\n".join(header), fmt=fmt, comments="# ")
+    else:
+        np.savez_compressed(out, data=table, columns=np.array(columns),
+                            meta=np.array(json.dumps(meta)), inputs=ds.inputs,
+                            targets=ds.targets, joints=ds.joints, position=ds.position,
+                            quaternion=ds.quaternion)
+    print(f"wrote {out}: {kind.name}, {ds.trials} trials, {kind.n_inputs} inputs, "
+          f"{kind.n_joints} targets, change at trial {ds.change}")
+    return 0
+
+
+# --- ssrl experiment -----------------------------------------------------------------------
+
+
+def _experiment_config(args: argparse.Namespace):
+    from ..core.datasets import get_kind, kind_names
+    from ..core.engine import ExperimentConfig
+    from ..core.rules import RULE_NAMES, HyperParameters, parse_rule
+
+    kinds = kind_names() if args.kinds == "all" else _csv_list(args.kinds)
+    rules = list(RULE_NAMES) if args.rules == "all" else _csv_list(args.rules)
+    for k in kinds:
+        get_kind(k)
+    for r in rules:
+        parse_rule(r)
+    hyper = HyperParameters(lam=args.lam, eta_w=args.eta_w, eta_sigma=args.eta_sigma,
+                            eta_hidden=args.eta_hidden, discount=args.discount,
+                            c_sigma=args.c_sigma)
+    return ExperimentConfig(kinds=kinds, rules=rules, runs=args.runs, trials=args.trials,
+                            seed=args.seed, hyper=hyper, layout=_layout(args),
+                            hidden_units=args.hidden_units)
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    from ..core.engine import config_summary, run_experiment
+    from ..report.render import write_report
+    from ..report.results import Results, save_results
+
+    cfg = _experiment_config(args)
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    out = Path(args.out or time.strftime("runs/experiment_%Y%m%d_%H%M%S"))
+    _prepare_output(out, args.force, is_dir=True)
+    print(f"ssrl experiment: {config_summary(cfg)} -> {out}", file=sys.stderr)
+    bar = ProgressBar(cfg.work, unit="network-trials", enabled=not args.quiet, scale=1e6,
+                      scale_unit="M")
+    t0 = time.monotonic()
+    rewards = run_experiment(cfg, progress=lambda kind, rule, n: bar.advance(n, f"{kind} {rule}"),
+                             workers=args.workers)
+    wall = time.monotonic() - t0
+    bar.close(f"done in {wall:.1f}s")
+    meta = {"version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "wall_time_s": round(wall, 3), "change": cfg.trials // 2}
+    res = Results(rewards, list(cfg.rules), cfg.to_dict(), meta)
+    save_results(out / "rewards.npz", res)
+    (out / "config.json").write_text(json.dumps(dict(cfg.to_dict(), **{"version": __version__}),
+                                                indent=2) + "\n", encoding="utf-8")
+    return _report(out, args.permutations, args.quiet, wall)
+
+
+# --- ssrl report ---------------------------------------------------------------------------
+
+
+def _report(folder: Path, permutations: int, quiet: bool, wall: float | None = None) -> int:
+    from ..report.render import REPORT_FILES, table2, write_report
+    from ..report.results import load_results
+
+    res = load_results(folder / "rewards.npz")
+    if not quiet:
+        print(f"ssrl report: rendering {', '.join(REPORT_FILES)} ...", file=sys.stderr)
+    write_report(folder, res, n_resamples=permutations)
+    rows = {(r.kind, r.rule, r.segment): r for r in table2(res)}
+    print(f"{'kind':6} {'best rule after the change (last 10 %)':40} entire")
+    for kind in res.kinds:
+        best = max(res.rules, key=lambda r: rows[(kind, r, "post_change_last10")].mean)
+        r = rows[(kind, best, "post_change_last10")]
+        e = rows[(kind, best, "entire")]
+        print(f"{kind:6} {best:5} {100 * r.mean:5.1f} % ± {100 * r.sd:4.1f}{'':22} "
+              f"{100 * e.mean:5.1f} %")
+    extra = f" (experiment wall time {wall:.1f} s)" if wall is not None else ""
+    print(f"wrote {folder}/{{rewards.npz,config.json,{','.join(REPORT_FILES)}}}{extra}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    folder = Path(args.folder)
+    if not folder.is_dir():
+        raise UsageError(f"{folder} is not a folder (expected an experiment output folder)")
+    return _report(folder, args.permutations, args.quiet)
+
+
+# --- ssrl scaling (maintenance) ------------------------------------------------------------
+
+
+def cmd_scaling(args: argparse.Namespace) -> int:
+    from ..core.datasets import presets, reference_bounds
+
+    print("scaling:")
+    for name, layout in presets().items():
+        print(f"  {name}:")
+        for group, nj in (("wrist_fixed", 3), ("wrist_free", 6)):
+            lo, hi = reference_bounds(layout, nj)
+            print(f"    {group}:")
+            print(f"      lo: [{', '.join(repr(float(v)) for v in lo)}]")
+            print(f"      hi: [{', '.join(repr(float(v)) for v in hi)}]")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Stochastic-synapse RL (Shah & Hougen 2020): data sets, "
+                                       "the paper's experiment and its report.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    d = sub.add_parser("dataset", help="export one run's data set (CSV or NPZ by suffix)")
+    d.add_argument("--kind", required=True, help="3x3, 6x3, 6x6, 21x3, 30x3 or 24x6")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--run", type=int, default=0, help="run index within the seed (default 0)")
+    d.add_argument("--trials", type=int, default=20000)
+    d.add_argument("--out", required=True, help="FILE.csv or FILE.npz")
+    d.add_argument("--force", action="store_true", help="overwrite an existing file")
+    _add_phase_args(d)
+    d.set_defaults(func=cmd_dataset)
+
+    e = sub.add_parser("experiment", help="run the paper's protocol in the batch engine")
+    e.add_argument("--kinds", default="all", help="comma-separated kinds, or 'all' (default)")
+    e.add_argument("--rules", default="all", help="comma-separated rules, or 'all' (default)")
+    e.add_argument("--runs", type=int, default=50)
+    e.add_argument("--trials", type=int, default=20000)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--lambda", dest="lam", type=float, default=2.0, help="logistic slope")
+    e.add_argument("--eta-w", type=float, default=0.5, help="weight learning rate")
+    e.add_argument("--eta-sigma", type=float, default=0.5, help="sigma learning rate")
+    e.add_argument("--eta-hidden", type=float, default=0.5, help="hidden-layer learning rate")
+    e.add_argument("--discount", type=float, default=0.5, help="d of the expected reward")
+    e.add_argument("--c-sigma", type=float, default=1.0, help="SSRL exploration constant")
+    e.add_argument("--hidden-units", type=int, default=None, help="H (default n + 1)")
+    _add_phase_args(e)
+    e.add_argument("--out", default=None, help="output folder (default runs/experiment_<time>)")
+    e.add_argument("--force", action="store_true", help="write into an existing folder")
+    e.add_argument("--workers", type=int, default=None, help="threads (default: all cores)")
+    e.add_argument("--permutations", type=int, default=9999,
+                   help="resamples of the randomised ANOVA")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=cmd_experiment)
+
+    r = sub.add_parser("report", help="re-render tables and figures from DIR/rewards.npz")
+    r.add_argument("folder", metavar="DIR")
+    r.add_argument("--permutations", type=int, default=9999)
+    r.add_argument("--quiet", action="store_true")
+    r.set_defaults(func=cmd_report)
+
+    s = sub.add_parser("scaling", help="recompute the shipped feature-scaling bounds (YAML)")
+    s.set_defaults(func=cmd_scaling)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except UsageError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except SsrlError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Results files and the paper-style report (Table II, Figs. 1-2, significance tests)."""
