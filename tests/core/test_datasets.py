@@ -1,0 +1,141 @@
+import numpy as np
+import pytest
+
+from ssrl_ros.config import load_yaml
+from ssrl_ros.core import datasets as ds
+from ssrl_ros.core.robot import puma560, rotation_to_quaternion
+from ssrl_ros.core.seeding import generator, run_seeds
+from ssrl_ros.errors import ParameterError, UnknownKindError
+
+KINDS = ["3x3", "6x3", "6x6", "21x3", "30x3", "24x6"]
+
+
+def make(kind, seed=0, trials=4000, layout=None):
+    return ds.generate_dataset(ds.get_kind(kind), trials, generator(run_seeds(seed).data), layout)
+
+
+@pytest.mark.parametrize("preset", ["adjacent", "opposite"])
+@pytest.mark.parametrize("kind", ["3x3", "6x6"])
+def test_joints_inside_phase_intervals(kind, preset):
+    layout = ds.presets()[preset]
+    d = make(kind, layout=layout)
+    robot = puma560()
+    frac = (d.joints - robot.lower) / (robot.upper - robot.lower)
+    J = d.kind.n_joints
+    a, b = frac[: d.change, :J], frac[d.change:, :J]
+    assert d.change == 2000
+    assert a.min() >= layout.phase_a[0] and a.max() <= layout.phase_a[1]
+    assert b.min() >= layout.phase_b[0] and b.max() <= layout.phase_b[1]
+    # the draws fill their intervals (not a constant)
+    assert a.max() - a.min() > 0.9 * (layout.phase_a[1] - layout.phase_a[0])
+    if J == 3:
+        assert np.all(d.joints[:, 3:] == 0.0)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_targets_and_inputs_in_unit_interval_with_the_right_widths(kind):
+    d = make(kind)
+    widths = {"3x3": 3, "6x3": 6, "6x6": 6, "21x3": 21, "30x3": 30, "24x6": 24}
+    assert d.inputs.shape == (4000, widths[kind])
+    assert d.targets.shape == (4000, int(kind.split("x")[1]))
+    for arr in (d.inputs, d.targets):
+        assert np.all(np.isfinite(arr)) and arr.min() >= 0.0 and arr.max() <= 1.0
+    if d.kind.discrete:
+        assert set(np.unique(d.inputs)) <= {0.0, 1.0}
+
+
+def test_targets_are_the_scaled_joints():
+    d = make("6x6")
+    r = puma560()
+    np.testing.assert_allclose(d.targets, (d.joints - r.lower) / (r.upper - r.lower), rtol=0,
+                               atol=1e-15)
+
+
+@pytest.mark.parametrize("kind", ["21x3", "30x3", "24x6"])
+def test_encoding_round_trip(kind):
+    k = ds.get_kind(kind)
+    d = make(kind)
+    cont = ds.Encoder(ds.get_kind("6x6" if k.n_features == 6 else "3x3"), d.layout)
+    v = cont.encode_many(d.position, d.quaternion)  # the unquantised scaled features
+    decoded = ds.decode_bits(d.inputs, k.n_features, k.bits, k.digits)
+    assert np.max(np.abs(decoded - v)) <= 0.5 / 10**k.digits + 1e-12
+
+
+def test_binary_encoding_by_hand():
+    enc = ds.Encoder(ds.get_kind("21x3"), ds.get_layout())
+    lo, hi = enc.lo, enc.hi
+    # features at 0.37, 1.0, 0.0 of their ranges -> 37, 100, 0 -> 7-bit binary, MSB first
+    pos = lo + np.array([0.37, 1.0, 0.0]) * (hi - lo)
+    x = enc.encode(pos, np.array([0, 0, 0, 1.0]))
+    assert "".join(str(int(b)) for b in x) == "0100101" + "1100100" + "0000000"
+
+
+def test_discrete_kinds_alias_distinct_poses():
+    d = make("24x6", trials=4000)
+    rows = {}
+    aliased = 0
+    for x, q in zip(map(bytes, d.inputs.astype(np.uint8)), d.joints):
+        if x in rows and not np.allclose(rows[x], q):
+            aliased += 1
+        rows.setdefault(x, q)
+    assert aliased > 100  # many distinct poses share one input vector
+    assert len(rows) < d.trials
+
+
+def test_continuous_features_match_rotation():
+    """Roll, pitch, yaw from the quaternion rebuild the FK rotation: R = Rz(y) Ry(p) Rx(r)."""
+    robot = puma560()
+    q = np.random.default_rng(1).uniform(robot.lower, robot.upper, size=(200, 6))
+    pos, rot = robot.forward_kinematics(q)
+    f = ds.features(pos, rotation_to_quaternion(rot), 6)
+    r, p, y = f[:, 3], f[:, 4], f[:, 5]
+    cz, sz, cy, sy, cx, sx = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+    R = np.empty((200, 3, 3))
+    R[:, 0] = np.stack([cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx], 1)
+    R[:, 1] = np.stack([sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx], 1)
+    R[:, 2] = np.stack([-sy, cy * sx, cy * cx], 1)
+    np.testing.assert_allclose(R, rot, atol=1e-9)
+    np.testing.assert_allclose(f[:, :3], pos)
+
+
+def test_forward_kinematics_known_pose():
+    """Zero joints: (a2 + a3, -d3, d4) = (0.4521, -0.15005, 0.4318), as Corke's p560.fkine(qz)."""
+    pos, rot = puma560().forward_kinematics(np.zeros((1, 6)))
+    np.testing.assert_allclose(pos[0], [0.4318 + 0.0203, -0.15005, 0.4318], atol=1e-12)
+    np.testing.assert_allclose(rot[0], np.eye(3), atol=1e-12)
+
+
+def test_same_seed_same_data_other_seed_other():
+    a, b, c = make("6x6", 7), make("6x6", 7), make("6x6", 8)
+    assert np.array_equal(a.inputs, b.inputs) and np.array_equal(a.joints, b.joints)
+    assert not np.array_equal(a.joints, c.joints)
+
+
+def test_shipped_scaling_bounds_match_a_recomputation():
+    shipped = load_yaml("datasets.yaml")["scaling"]
+    for name, layout in ds.presets().items():
+        for group, nj in (("wrist_fixed", 3), ("wrist_free", 6)):
+            lo, hi = ds.reference_bounds(layout, nj)
+            np.testing.assert_array_equal(lo, shipped[name][group]["lo"])
+            np.testing.assert_array_equal(hi, shipped[name][group]["hi"])
+
+
+def test_custom_layout_computes_its_bounds():
+    layout = ds.get_layout(phase_a=(0.1, 0.2), phase_b=(0.6, 0.7))
+    assert layout.name == "custom"
+    d = make("6x3", layout=layout, trials=2000)
+    assert d.inputs.min() >= 0 and d.inputs.max() <= 1
+    # a custom layout equal to a preset is that preset
+    assert ds.get_layout(phase_a=(0, 0.25), phase_b=(0.75, 1.0)).name == "opposite"
+
+
+@pytest.mark.parametrize("a,b", [((0.3, 0.2), (0.5, 0.6)), ((-0.1, 0.2), (0.5, 0.6)),
+                                 ((0.1, 0.2), (0.5, 1.2)), ((0.2, 0.2), (0.5, 0.6))])
+def test_bad_phase_intervals(a, b):
+    with pytest.raises(ParameterError, match="interval"):
+        ds.get_layout(phase_a=a, phase_b=b)
+
+
+def test_unknown_kind_names_the_valid_ones():
+    with pytest.raises(UnknownKindError, match="3x3, 6x3, 6x6, 21x3, 30x3, 24x6"):
+        ds.get_kind("7x7")

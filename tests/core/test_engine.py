@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+
+from ssrl_ros.core.datasets import get_kind
+from ssrl_ros.core.engine import ExperimentConfig, prepare_run, run_experiment, simulate
+from ssrl_ros.core.network import Network
+from ssrl_ros.core.robot import puma560
+from ssrl_ros.core.rules import RULE_NAMES
+from ssrl_ros.core.task import from_unit, joint_reward
+from ssrl_ros.errors import ParameterError
+
+KINDS = ["3x3", "6x3", "6x6", "21x3", "30x3", "24x6"]
+
+
+def single_network_rewards(kind, trials, seed, run, rule, switches=()):
+    """The learner node's loop: act, publish radians, reward node scores them, learn."""
+    inputs = prepare_run(kind, trials, seed, run)
+    d = inputs.dataset
+    J = d.kind.n_joints
+    robot = puma560()
+    lo, hi = robot.lower[:J].copy(), robot.upper[:J].copy()
+    net = Network(d.kind.n_inputs, J, rule=rule, seed=seed, run=run)
+    plan = dict((t, r) for t, r, _ in switches)
+    out = np.empty(trials)
+    q_act = np.empty(J)
+    for k in range(trials):
+        if k in plan:
+            net.rule = plan[k]
+        o = net.act(d.inputs[k])
+        from_unit(o, lo, hi, q_act)
+        out[k] = joint_reward(d.joints[k, :J], q_act, lo, hi)
+        net.learn(out[k])
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("rule", RULE_NAMES)
+def test_no_nan_sigma_non_negative_rewards_in_range_over_20000_trials(kind, rule):
+    inputs = prepare_run(kind, 20000, seed=11, run=0)
+    traj = simulate(inputs, rule)
+    assert np.all(np.isfinite(traj.rewards))
+    assert traj.rewards.min() >= 0.0 and traj.rewards.max() <= 1.0
+    for arr in (traj.params.V, traj.params.W, traj.params.S):
+        assert np.all(np.isfinite(arr))
+    assert traj.params.S.min() >= 0.0
+    assert np.isfinite(traj.r_hat)
+
+
+def test_batch_equals_single_networks_for_all_rules():
+    cfg = ExperimentConfig(kinds=["6x6", "30x3"], rules=list(RULE_NAMES), runs=2, trials=300,
+                           seed=4)
+    batch = run_experiment(cfg, workers=2)
+    for kind in cfg.kinds:
+        for i, rule in enumerate(cfg.rules):
+            for run in range(cfg.runs):
+                single = single_network_rewards(kind, cfg.trials, cfg.seed, run, rule)
+                np.testing.assert_array_equal(batch[kind][i, run], single,
+                                              err_msg=f"{kind} {rule} run {run}")
+
+
+def test_rule_switch_in_engine_equals_switch_in_network():
+    switches = [(150, "RSnn", None), (220, "SSii", None)]
+    engine = simulate(prepare_run("21x3", 400, 1, 0), "SSin", switches=switches).rewards
+    single = single_network_rewards("21x3", 400, 1, 0, "SSin", switches)
+    np.testing.assert_array_equal(engine, single)
+    plain = simulate(prepare_run("21x3", 400, 1, 0), "SSin").rewards
+    assert np.array_equal(engine[:150], plain[:150]) and not np.array_equal(engine, plain)
+
+
+def test_engine_is_deterministic_and_independent_of_workers():
+    cfg = ExperimentConfig(kinds=["3x3", "24x6"], rules=["SSin", "RSnn"], runs=3, trials=500,
+                           seed=9)
+    a = run_experiment(cfg, workers=1)
+    b = run_experiment(cfg, workers=2)
+    for k in cfg.kinds:
+        assert np.array_equal(a[k], b[k])
+    other = run_experiment(ExperimentConfig(kinds=["3x3"], rules=["SSin"], runs=1, trials=500,
+                                            seed=10))
+    assert not np.array_equal(other["3x3"][0, 0], a["3x3"][0, 0])
+
+
+def test_rules_of_a_run_share_data_init_and_noise():
+    cfg = ExperimentConfig(kinds=["6x3"], rules=["SSin", "SSin"][:1] + ["RSnn"], runs=2,
+                           trials=200, seed=0)
+    res = run_experiment(cfg)["6x3"]
+    # trial 0 has no learning yet: every rule of a run takes the same first action
+    assert res[0, 0, 0] == res[1, 0, 0]
+    assert res[0, 0, 0] != res[0, 1, 0]
+
+
+def test_learning_happens():
+    """SSin improves from the start to the end of phase A on the easy kind (not a stub)."""
+    r = simulate(prepare_run("3x3", 4000, 0, 0), "SSin").rewards
+    assert r[1600:2000].mean() > r[:200].mean() + 0.05
+
+
+@pytest.mark.parametrize("bad", [dict(runs=0), dict(trials=1), dict(kinds=["9x9"]),
+                                 dict(rules=["XXii"]), dict(seed=-1), dict(kinds=[])])
+def test_bad_config_rejected(bad):
+    with pytest.raises(Exception) as info:
+        ExperimentConfig(**bad)
+    assert "valid" in str(info.value) or isinstance(info.value, ParameterError)
+
+
+def test_kind_sizes():
+    assert get_kind("30x3").n_inputs == 30 and get_kind("24x6").n_joints == 6

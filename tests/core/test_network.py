@@ -1,0 +1,85 @@
+import numpy as np
+import pytest
+
+from ssrl_ros.core.network import Network
+from ssrl_ros.core.rules import HyperParameters
+from ssrl_ros.errors import DataFileError
+
+
+def _drive(net, xs, rs):
+    outs = []
+    for x, r in zip(xs, rs):
+        outs.append(net.act(x))
+        net.learn(r)
+    return np.array(outs)
+
+
+def test_outputs_in_unit_interval_and_sizes():
+    net = Network(21, 3, rule="SSin", seed=1)
+    assert net.params.V.shape == (22, 22) and net.params.W.shape == (23, 3)
+    o = net.act(np.zeros(21))
+    assert o.shape == (3,) and np.all((o >= 0) & (o <= 1))
+
+
+def test_same_seed_same_network_other_seed_other():
+    a, b, c = Network(6, 6, seed=5), Network(6, 6, seed=5), Network(6, 6, seed=6)
+    assert np.array_equal(a.params.V, b.params.V) and not np.array_equal(a.params.V, c.params.V)
+    x = np.full(6, 0.3)
+    assert np.array_equal(a.act(x), b.act(x))
+
+
+def test_checkpoint_round_trip_continues_identically(tmp_path):
+    rng = np.random.default_rng(0)
+    xs, rs = rng.uniform(size=(60, 6)), rng.uniform(size=60)
+    ref = Network(6, 6, rule="RSin", seed=2, hyper=HyperParameters(c_sigma=0.7))
+    _drive(ref, xs[:30], rs[:30])
+    ref.save(tmp_path / "ck.npz")
+    ref_out = _drive(ref, xs[30:], rs[30:])
+    back = Network.load(tmp_path / "ck.npz")
+    assert back.rule == "RSin" and back.trials == 30 and back.hyper.c_sigma == 0.7
+    assert np.array_equal(_drive(back, xs[30:], rs[30:]), ref_out)
+    assert np.array_equal(back.params.S, ref.params.S) and back.r_hat == ref.r_hat
+
+
+def test_checkpoint_keeps_a_pending_sample(tmp_path):
+    net = Network(3, 3, seed=0)
+    o = net.act(np.full(3, 0.5))
+    net.save(tmp_path / "p.npz")
+    back = Network.load(tmp_path / "p.npz")
+    assert back.pending and np.array_equal(back.pending_output, o)
+    back.learn(0.9)
+    net.learn(0.9)
+    assert np.array_equal(back.params.W, net.params.W)
+
+
+def test_rule_switch_keeps_state():
+    net = Network(6, 3, rule="SSin", seed=0)
+    _drive(net, np.full((10, 6), 0.4), np.full(10, 0.7))
+    before = (net.params.V.copy(), net.params.W.copy(), net.params.S.copy(), net.r_hat)
+    net.rule = "RSnn"
+    assert net.rule == "RSnn"
+    assert np.array_equal(before[0], net.params.V) and before[3] == net.r_hat
+    with pytest.raises(Exception):
+        net.rule = "bogus"
+    assert net.rule == "RSnn"
+
+
+def test_bad_checkpoint_is_one_clear_error(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(DataFileError, match="bad.npz"):
+        Network.load(bad)
+    with pytest.raises(DataFileError, match="no such"):
+        Network.load(tmp_path / "missing.npz")
+
+
+def test_learn_needs_a_pending_action_and_finite_values():
+    net = Network(3, 3)
+    with pytest.raises(RuntimeError):
+        net.learn(0.5)
+    with pytest.raises(ValueError):
+        net.act(np.array([0.1, np.nan, 0.2]))
+    net.act(np.full(3, 0.2))
+    with pytest.raises(ValueError):
+        net.learn(float("inf"))
+    assert net.pending  # the rejected reward left the sample pending

@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+from ssrl_ros.core import stats
+
+# Conover (1999), Practical Nonparametric Statistics, 3rd ed., p. 375: seven stores (blocks),
+# five brands of hand lotion (treatments). Published result: T = 3.83 with F(4, 24).
+CONOVER = np.array([[5, 4, 7, 10, 12], [1, 3, 1, 0, 2], [16, 12, 22, 22, 35], [5, 4, 3, 5, 4],
+                    [10, 9, 7, 13, 10], [19, 18, 28, 37, 58], [10, 7, 6, 8, 7]])
+
+
+def test_quade_against_conovers_worked_example():
+    res = stats.quade_test(CONOVER)
+    assert res.statistic == pytest.approx(3.8293, abs=5e-5)
+    assert (res.df_num, res.df_den) == (4, 24)
+    assert res.pvalue == pytest.approx(0.01519, abs=5e-6)
+
+
+def test_quade_second_published_example():
+    """The worked example shipped with Cardillo's MATLAB quadetest: W = 10.3788, F(4, 24)."""
+    x = np.array([[115, 142, 36, 91, 28], [28, 31, 7, 21, 6], [220, 311, 108, 51, 117],
+                  [82, 56, 24, 46, 33], [256, 298, 124, 46, 84], [294, 322, 176, 54, 86],
+                  [98, 87, 55, 84, 25]])
+    assert stats.quade_test(x).statistic == pytest.approx(10.3788, abs=5e-5)
+
+
+def test_quade_invariances_and_degenerate_tables():
+    a = stats.quade_test(CONOVER)
+    b = stats.quade_test(CONOVER * 3.0 + 7.0)  # ranks only: affine maps change nothing
+    assert a.statistic == pytest.approx(b.statistic)
+    assert stats.quade_test(np.ones((5, 4))).pvalue == 1.0
+    # identical blocks: A = B, Conover's exact p = (1/k!)^(b-1)
+    same = np.tile(np.arange(4.0), (6, 1))
+    assert stats.quade_test(same).pvalue == pytest.approx((1 / 24) ** 5)
+
+
+def test_quade_has_power_and_controls_size():
+    rng = np.random.default_rng(0)
+    null_p = [stats.quade_test(rng.normal(size=(20, 4)) + rng.normal(size=(20, 1))).pvalue
+              for _ in range(300)]
+    assert 0.02 < np.mean(np.array(null_p) < 0.05) < 0.09
+    shifted = rng.normal(size=(20, 4)) + np.array([0, 0, 0, 1.5])
+    assert stats.quade_test(shifted).pvalue < 0.05
+
+
+def test_posthoc_and_ranking():
+    p = stats.quade_posthoc(CONOVER)
+    assert p.shape == (5, 5) and np.allclose(p, p.T) and np.all((p >= 0) & (p <= 1))
+    means = CONOVER.mean(axis=0)
+    text = stats.ranking(means, ["A", "B", "C", "D", "E"], p)
+    assert text.startswith("E") and text.split()[-1] == "B"
+
+
+def test_randomized_anova():
+    rng = np.random.default_rng(1)
+    strong = rng.normal(size=(30, 3)) + np.array([0.0, 0.0, 2.0])
+    assert stats.randomized_anova(strong, n_resamples=999).pvalue <= 0.002
+    null = rng.normal(size=(30, 3))
+    assert stats.randomized_anova(null, n_resamples=999).pvalue > 0.01
