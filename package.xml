@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ssrl_ros</name>
+  <version>0.1.0</version>
+  <description>Stochastic-synapse reinforcement learning (Shah and Hougen, IJCNN 2020) for a PUMA 560
+    inverse-kinematics task in a sharply changing environment: learning core, batch engine and
+    the paper's experiment.</description>
+  <maintainer email="ssrl_ros@example.com">ssrl_ros developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
