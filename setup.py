@@ -23,6 +23,10 @@ setup(
     entry_points={
         "console_scripts": [
             "ssrl = ssrl_ros.cli.main:main",
+            "bringup = ssrl_ros.cli.bringup:main",
+            "target_publisher = ssrl_ros.nodes.target_publisher:main",
+            "learner = ssrl_ros.nodes.learner:main",
+            "reward = ssrl_ros.nodes.reward:main",
         ],
     },
 )

@@ -1,0 +1,232 @@
+"""bringup: start target_publisher, learner and reward as separate processes, show progress,
+summarise the run, and stop everything cleanly.
+
+    bringup --kind 6x6 --rule SSin --trials 20000 [--seed 0] [--params-file FILE]
+            [--set learner.c_sigma=0.5 ...]
+
+Stops all nodes on Ctrl-C (exit 130) and when one of them dies (its exit code is reported, exit
+1). DDS discovery is confined to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless
+the caller set it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .progress import ProgressBar
+
+NODES = ("target_publisher", "learner", "reward")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="bringup", description="Run the ssrl_ros graph (three node processes).")
+    p.add_argument("--kind", default="6x6", help="data-set kind (default 6x6)")
+    p.add_argument("--rule", default=None, help="learner rule (default: the params file's)")
+    p.add_argument("--trials", type=int, default=None, help="trials (default: params file)")
+    p.add_argument("--seed", type=int, default=None, help="seed of data, init and noise")
+    p.add_argument("--params-file", default=None, help="ROS params file (default "
+                   "config/<kind>.yaml of the installed package)")
+    p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="extra parameter override for one node, e.g. learner.c_sigma=0.5")
+    p.add_argument("--rewards-out", default=None, help="also keep the per-trial rewards (.npz)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def node_command(node: str, params_file: str, overrides: dict[str, str]) -> list[str]:
+    cmd = [sys.executable, "-m", f"ssrl_ros.nodes.{node}", "--ros-args", "--params-file",
+           params_file]
+    for k, v in overrides.items():
+        cmd += ["-p", f"{k}:={v}"]
+    return cmd
+
+
+def node_environment() -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    pkg_parent = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (pkg_parent, env.get("PYTHONPATH")) if p)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Graph:
+    """The three node processes."""
+
+    def __init__(self, commands: dict[str, list[str]], log_dir: Path):
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+        env = node_environment()
+        for name, cmd in commands.items():
+            log = log_dir / f"{name}.log"
+            self.logs[name] = log
+            self.procs[name] = subprocess.Popen(cmd, env=env, stdout=open(log, "wb"),
+                                                stderr=subprocess.STDOUT,
+                                                start_new_session=True)
+
+    def poll(self) -> dict[str, int | None]:
+        return {n: p.poll() for n, p in self.procs.items()}
+
+    def stop(self, timeout: float = 5.0) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for p in self.procs.values():
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def tail(self, name: str, lines: int = 8) -> str:
+        try:
+            return "\n".join(self.logs[name].read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+
+def _progress_listener(bar: ProgressBar):
+    """A tiny rclpy node in this process that follows the target publisher's progress."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=None)
+    node = rclpy.create_node("bringup_progress")
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "ssrl_ros/target_publisher":
+                v = {kv.key: kv.value for kv in st.values}
+                trial = int(v.get("trial", 0))
+                bar.advance(trial - bar.done, f"trial {trial} phase {v.get('phase', '?')} "
+                                              f"mean reward {float(v.get('mean_reward', 'nan')):.3f}")
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    return rclpy, node
+
+
+def summarise(rewards_file: Path, wall: float) -> str:
+    from ..report.render import segment_slices
+
+    d = np.load(rewards_file)
+    r = d["rewards"]
+    lines = [f"run complete: {r.size} trials ({d['kind']}, seed {int(d['seed'])})"]
+    for name, sl in segment_slices(r.size).items():
+        lines.append(f"  mean reward {name:20s} {100 * np.nanmean(r[sl]):6.2f} %")
+    tw = float(d["wall_time_s"])
+    lines.append(f"  trial loop {tw:.2f} s = {r.size / tw:.0f} trials/s (bringup wall time "
+                 f"{wall:.1f} s), {int(d['resends'])} re-sends")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from ..config import config_dir
+    from ..core.datasets import get_kind
+    from ..core.rules import parse_rule
+    from ..errors import SsrlError
+
+    try:
+        get_kind(args.kind)
+        if args.rule is not None:
+            parse_rule(args.rule)
+        if args.trials is not None and args.trials < 2:
+            raise SsrlError(f"--trials must be >= 2, got {args.trials}")
+        params_file = args.params_file or str(config_dir() / f"{args.kind}.yaml")
+        if not os.path.isfile(params_file):
+            raise SsrlError(f"params file {params_file} does not exist")
+    except SsrlError as exc:
+        print(f"bringup: error: {exc}", file=sys.stderr)
+        return 2
+
+    overrides: dict[str, dict[str, str]] = {n: {"kind": args.kind} for n in NODES}
+    if args.seed is not None:
+        overrides["target_publisher"]["seed"] = overrides["learner"]["seed"] = str(args.seed)
+    if args.rule is not None:
+        overrides["learner"]["rule"] = args.rule
+    if args.trials is not None:
+        overrides["target_publisher"]["trials"] = str(args.trials)
+    for item in args.set:
+        try:
+            target, value = item.split("=", 1)
+            node, param = target.split(".", 1)
+        except ValueError:
+            print(f"bringup: error: --set expects NODE.PARAM=VALUE, got '{item}'",
+                  file=sys.stderr)
+            return 2
+        if node not in NODES:
+            print(f"bringup: error: unknown node '{node}' (valid: {', '.join(NODES)})",
+                  file=sys.stderr)
+            return 2
+        overrides[node][param] = value
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    work = Path(tempfile.mkdtemp(prefix="ssrl_bringup_"))
+    rewards_file = Path(args.rewards_out) if args.rewards_out else work / "rewards.npz"
+    overrides["target_publisher"]["rewards_out"] = str(rewards_file)
+    commands = {n: node_command(n, params_file, overrides[n]) for n in NODES}
+    trials = args.trials or 20000
+    bar = ProgressBar(trials, unit="trials", enabled=not args.quiet)
+    print(f"bringup: {args.kind}, rule {args.rule or '(params file)'}, logs in {work}",
+          file=sys.stderr)
+    t0 = time.monotonic()
+    graph = Graph(commands, work)
+    rclpy_mod = node = None
+    code = 0
+    try:
+        if not args.quiet:
+            rclpy_mod, node = _progress_listener(bar)
+        while True:
+            if node is not None:
+                rclpy_mod.spin_once(node, timeout_sec=0.1)
+            else:
+                time.sleep(0.1)
+            status = graph.poll()
+            tp = status["target_publisher"]
+            if tp is not None:
+                if tp != 0:
+                    print(f"\nbringup: target_publisher exited with code {tp}:\n"
+                          f"{graph.tail('target_publisher')}", file=sys.stderr)
+                    code = 1
+                break
+            crashed = {n: c for n, c in status.items() if c is not None}
+            if crashed:
+                name, c = next(iter(crashed.items()))
+                print(f"\nbringup: {name} exited with code {c} before the run completed:\n"
+                      f"{graph.tail(name)}", file=sys.stderr)
+                code = 1
+                break
+    except KeyboardInterrupt:
+        print("\nbringup: interrupted, stopping the nodes", file=sys.stderr)
+        code = 130
+    finally:
+        graph.stop()
+        if node is not None:
+            node.destroy_node()
+            rclpy_mod.try_shutdown()
+    wall = time.monotonic() - t0
+    if code == 0:
+        bar.done = bar.total
+        bar.close("done")
+        print(summarise(rewards_file, wall))
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

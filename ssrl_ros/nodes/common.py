@@ -1,0 +1,188 @@
+"""What the nodes share: topics, QoS, trial stamps, message checks, parameter declarations and
+the Jazzy-style main loop.
+
+Protocol (SPEC §4): the target publisher is the trial clock; trial k's header stamp identifies it
+in every message (`target`, `target_joints`, `action`, `reward`).
+
+Departure from SPEC §4: `reward` is a sensor_msgs/JointState (one entry named "reward",
+position = [r], header.stamp = the trial's stamp) rather than a bare std_msgs/Float64. A Float64
+cannot say which trial it scores, so a delayed or duplicated reward would be applied to the
+wrong action and would advance the lockstep clock twice; with the stamp, every node can drop it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+TOPIC_TARGET = "target"
+TOPIC_TARGET_JOINTS = "target_joints"
+TOPIC_ACTION = "action"
+TOPIC_REWARD = "reward"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+REWARD_NAME = "reward"
+
+# Reliable, volatile, a short queue: the lockstep protocol keeps at most a few messages in flight.
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                 history=HistoryPolicy.KEEP_LAST, depth=50)
+
+
+class BadMessage(ValueError):
+    """A message that fails its checks; the reason names the counter it is dropped under."""
+
+    def __init__(self, counter: str, detail: str):
+        super().__init__(detail)
+        self.counter = counter
+
+
+def stamp_key(stamp: Time) -> int:
+    """A trial's identity: its header stamp in nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def key_to_stamp(key: int) -> Time:
+    return Time(sec=key // 1_000_000_000, nanosec=key % 1_000_000_000)
+
+
+def check_pose(msg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(position, quaternion x y z w) of a PoseStamped, or BadMessage."""
+    p, o = msg.pose.position, msg.pose.orientation
+    pos = np.array([p.x, p.y, p.z], dtype=np.float64)
+    quat = np.array([o.x, o.y, o.z, o.w], dtype=np.float64)
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
+        raise BadMessage("non_finite", "pose has NaN or infinite values")
+    if np.max(np.abs(pos)) > 100.0:
+        raise BadMessage("out_of_range", f"position {pos} is far outside the arm's reach")
+    norm = float(np.linalg.norm(quat))
+    if abs(norm - 1.0) > 1e-6:
+        raise BadMessage("out_of_range", f"orientation is not a unit quaternion (|q| = {norm})")
+    return pos, quat
+
+
+def check_joints(msg: Any, names: Sequence[str]) -> np.ndarray:
+    """Joint positions of a JointState in the order of `names`, or BadMessage."""
+    if list(msg.name) != list(names):
+        raise BadMessage("wrong_names", f"joint names {list(msg.name)} != {list(names)}")
+    q = np.array(msg.position, dtype=np.float64)
+    if q.shape != (len(names),):
+        raise BadMessage("wrong_length", f"{q.size} positions for {len(names)} joints")
+    if not np.all(np.isfinite(q)):
+        raise BadMessage("non_finite", "joint positions have NaN or infinite values")
+    return q
+
+
+def check_reward(msg: Any) -> float:
+    """The reward value of a reward message, or BadMessage."""
+    if list(msg.name) != [REWARD_NAME] or len(msg.position) != 1:
+        raise BadMessage("malformed", "a reward message holds one entry named 'reward'")
+    r = float(msg.position[0])
+    if not math.isfinite(r) or not 0.0 <= r <= 1.0:
+        raise BadMessage("out_of_range", f"reward {r} is not in [0, 1]")
+    return r
+
+
+def declare(node: Node, name: str, default: Any, description: str, *, read_only: bool = False,
+            int_range: tuple[int, int] | None = None,
+            float_range: tuple[float, float] | None = None,
+            constraints: str = "") -> Any:
+    """Declare a parameter with a descriptor and return its value."""
+    desc = ParameterDescriptor(description=description, read_only=read_only,
+                               additional_constraints=constraints)
+    if int_range is not None:
+        desc.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=0)]
+    if float_range is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
+                                                        to_value=float(float_range[1]), step=0.0)]
+    return node.declare_parameter(name, default, desc).value
+
+
+def layout_from_parameters(preset: str, phase_a: Sequence[float], phase_b: Sequence[float]):
+    """The phase layout named by the shared phase parameters (empty arrays: the preset's)."""
+    from ..core.datasets import get_layout
+
+    pa = tuple(phase_a) if len(phase_a) else None
+    pb = tuple(phase_b) if len(phase_b) else None
+    for label, v in (("phase_a", pa), ("phase_b", pb)):
+        if v is not None and len(v) != 2:
+            from ..errors import ParameterError
+
+            raise ParameterError(f"{label} needs two numbers [low, high], got {list(v)}")
+    return get_layout(preset or None, pa, pb)
+
+
+def declare_phase_parameters(node: Node):
+    """phase_preset, phase_a, phase_b (unset arrays: the preset's) -> the PhaseLayout."""
+    from rclpy.exceptions import ParameterUninitializedException
+    from rclpy.parameter import Parameter
+
+    preset = declare(node, "phase_preset", "adjacent",
+                     "Phase layout preset: adjacent or opposite (SPEC §3)", read_only=True)
+    arrays = []
+    for name, text in (("phase_a", "Phase A joint interval [low, high] as fractions of each "
+                                   "joint's range (unset: the preset's)"),
+                       ("phase_b", "Phase B joint interval [low, high] (unset: the preset's)")):
+        node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                               ParameterDescriptor(description=text, read_only=True))
+        try:
+            arrays.append(list(node.get_parameter(name).value))
+        except ParameterUninitializedException:
+            arrays.append([])
+    return layout_from_parameters(preset, arrays[0], arrays[1])
+
+
+def make_executor():
+    """The single-threaded executor; SSRL_EXECUTOR=events selects rclpy's experimental events
+    executor (it stalled this graph after the first message in a test, so it is opt-in)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        if os.environ.get("SSRL_EXECUTOR", "single") == "events":
+            return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        pass
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Jazzy-style main: init, build the node, spin until it says it is done (a `done` future,
+    if it has one) or until Ctrl-C, then shut down cleanly. Returns the exit code."""
+    from ..errors import SsrlError
+
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        done = getattr(node, "done", None)
+        if done is not None:
+            executor.spin_until_future_complete(done)
+            code = int(done.result() or 0) if done.done() else 0
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except SsrlError as exc:
+        print(f"error: {exc}", flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            closer = getattr(node, "close", None)
+            if closer is not None:
+                closer()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,269 @@
+"""learner: one network of the core, turning targets into JointState actions.
+
+On a new `target` it encodes the pose exactly as the batch engine does, samples an action, and
+publishes it on `action` (radians, header.stamp = the target's). On the `reward` of that stamp it
+learns. A re-sent target is answered with the same action (no new sample, no second update); a
+reward that matches no pending action is dropped and counted. `rule`, the rates, lambda, c_sigma
+and the discount can be changed at run time: the change takes effect from the next trial and
+keeps V, W, Sigma and r_hat.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..core.datasets import Encoder, get_kind
+from ..core.network import Network
+from ..core.robot import puma560
+from ..core.rules import RULE_NAMES, HyperParameters, parse_rule
+from ..core.task import from_unit
+from ..errors import SsrlError
+from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET,
+                     BadMessage, check_pose, check_reward, declare, declare_phase_parameters,
+                     run_node, stamp_key)
+
+# ROS parameter name -> HyperParameters field
+HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
+                    "eta_hidden": "eta_hidden", "discount": "discount", "c_sigma": "c_sigma"}
+
+
+class Learner(Node):
+    def __init__(self) -> None:
+        super().__init__("learner")
+        defaults = HyperParameters()
+        rule = declare(self, "rule", "SSin", "Update rule (Table I); may be changed at run time",
+                       constraints="one of " + ", ".join(RULE_NAMES))
+        kind = get_kind(declare(self, "kind", "6x6", "Data-set kind: fixes n, J and the "
+                                "encoding", read_only=True))
+        seed = declare(self, "seed", 0, "Experiment seed (SPEC §2)", read_only=True,
+                       int_range=(0, 2**31 - 1))
+        run = declare(self, "run", 0, "Run index within the seed", read_only=True,
+                      int_range=(0, 2**31 - 1))
+        hidden = declare(self, "hidden_units", 0, "Hidden units H; 0 = n + 1 (the paper)",
+                         read_only=True, int_range=(0, 10000))
+        values = {
+            "lambda": declare(self, "lambda", defaults.lam, "Logistic slope (eq. 3)",
+                              float_range=(1e-6, 1000.0)),
+            "eta_w": declare(self, "eta_w", defaults.eta_w, "Weight learning rate (eq. 6)",
+                             float_range=(0.0, 100.0)),
+            "eta_sigma": declare(self, "eta_sigma", defaults.eta_sigma,
+                                 "Sigma learning rate (eq. 11)", float_range=(0.0, 100.0)),
+            "eta_hidden": declare(self, "eta_hidden", defaults.eta_hidden,
+                                  "Hidden-layer learning rate", float_range=(0.0, 100.0)),
+            "discount": declare(self, "discount", defaults.discount,
+                                "d in r_hat <- d r + (1 - d) r_hat", float_range=(0.0, 1.0)),
+            "c_sigma": declare(self, "c_sigma", defaults.c_sigma,
+                               "SSRL exploration constant (eq. 8)", float_range=(0.0, 100.0)),
+        }
+        self.diag_every = declare(self, "diagnostics_every", 100,
+                                  "Publish learner state on /diagnostics every N trials",
+                                  int_range=(1, 10**9))
+        self.checkpoint_path = declare(self, "checkpoint_path", "",
+                                       "Checkpoint file (.npz): resumed from when it exists, "
+                                       "written every checkpoint_every trials and on shutdown",
+                                       read_only=True)
+        self.checkpoint_every = declare(self, "checkpoint_every", 0,
+                                        "Trials between checkpoints (0: only on shutdown)",
+                                        int_range=(0, 10**9))
+        self.reward_wait = declare(self, "reward_wait_s", 0.5,
+                                   "How long a newer target waits for the pending action's "
+                                   "reward before that action is abandoned",
+                                   float_range=(0.001, 3600.0))
+        layout = declare_phase_parameters(self)
+
+        hyper = HyperParameters(**{HYPER_PARAMETERS[k]: v for k, v in values.items()})
+        parse_rule(rule)
+        self.kind = kind
+        self.encoder = Encoder(kind, layout)
+        robot = puma560()
+        self.joint_names = list(robot.joint_names[: kind.n_joints])
+        self.lower = robot.lower[: kind.n_joints].copy()
+        self.upper = robot.upper[: kind.n_joints].copy()
+        if self.checkpoint_path and os.path.exists(self.checkpoint_path):
+            self.net = Network.load(self.checkpoint_path)
+            if (self.net.n_inputs, self.net.n_outputs) != (kind.n_inputs, kind.n_joints):
+                raise SsrlError(f"checkpoint {self.checkpoint_path} is for a "
+                                f"{self.net.n_inputs}x{self.net.n_outputs} network, not {kind.name}")
+            self.get_logger().info(f"resumed from {self.checkpoint_path} at trial "
+                                   f"{self.net.trials}")
+        else:
+            self.net = Network(kind.n_inputs, kind.n_joints, rule=rule, hyper=hyper, seed=seed,
+                               run=run, hidden_units=hidden or None)
+        self.hyper_values = dict(values)
+        self.staged: dict[str, object] = {}
+        self.rule_since = 0
+        self.pending_key: int | None = None
+        self.pending_msg: JointState | None = None
+        self.last_key: int | None = None
+        self.last_msg: JointState | None = None
+        self.held = None  # a newer target waiting for the pending action's reward
+        self.held_since = 0.0
+        self.answered_resends = 0
+        self.dropped: dict[str, int] = {}
+        self._q = np.empty(kind.n_joints)
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.pub_action = self.create_publisher(JointState, TOPIC_ACTION, QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(PoseStamped, TOPIC_TARGET, self._on_target, QOS)
+        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS)
+        self.create_timer(0.05, self._on_timer)
+        self.get_logger().info(f"{kind.name}: {kind.n_inputs} inputs, {self.net.hidden_units} "
+                               f"hidden, {kind.n_joints} outputs, rule {self.net.rule}")
+
+    # -- parameters: validated here, applied at the start of the next trial ------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        staged = dict(self.staged)
+        values = dict(self.hyper_values)
+        for p in params:
+            if p.name == "rule":
+                if p.value not in RULE_NAMES:
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f"unknown rule '{p.value}' (valid: {', '.join(RULE_NAMES)})")
+                staged["rule"] = p.value
+            elif p.name in HYPER_PARAMETERS:
+                values[p.name] = float(p.value)
+        try:
+            hyper = HyperParameters(**{HYPER_PARAMETERS[k]: v for k, v in values.items()})
+        except SsrlError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if values != self.hyper_values:
+            staged["hyper"] = hyper
+        self.staged, self.hyper_values = staged, values
+        return SetParametersResult(successful=True)
+
+    def _apply_staged(self) -> None:
+        if not self.staged:
+            return
+        if "rule" in self.staged and self.staged["rule"] != self.net.rule:
+            self.get_logger().info(f"trial {self.net.trials}: rule {self.net.rule} -> "
+                                   f"{self.staged['rule']}")
+            self.net.rule = self.staged["rule"]
+            self.rule_since = self.net.trials
+        if "hyper" in self.staged:
+            self.net.hyper = self.staged["hyper"]
+            self.get_logger().info(f"trial {self.net.trials}: hyper-parameters "
+                                   f"{self.net.hyper.as_dict()}")
+        self.staged = {}
+        self._publish_diagnostics()
+
+    # -- the trial --------------------------------------------------------------------------
+    def _drop(self, counter: str, detail: str = "") -> None:
+        n = self.dropped.get(counter, 0) + 1
+        self.dropped[counter] = n
+        if n <= 3 or n % 1000 == 0:
+            self.get_logger().warn(f"dropped a message ({counter}, {n} so far): {detail}")
+
+    def _on_target(self, msg: PoseStamped) -> None:
+        try:
+            pos, quat = check_pose(msg)
+        except BadMessage as exc:
+            self._drop("target_" + exc.counter, str(exc))
+            return
+        key = stamp_key(msg.header.stamp)
+        if key == self.pending_key:
+            self.answered_resends += 1
+            self.pub_action.publish(self.pending_msg)  # the same action: no new sample
+            return
+        if key == self.last_key:
+            self.answered_resends += 1
+            self.pub_action.publish(self.last_msg)  # its reward was lost on the way back
+            return
+        if self.last_key is not None and key < self.last_key:
+            self._drop("target_stale", f"stamp {key} is older than the last trial")
+            return
+        if self.pending_key is not None:
+            # The publisher only moves on after our reward was sent, so it is on its way (the
+            # two topics are not ordered with each other): hold the new trial until it lands.
+            if self.held is None:
+                self.held_since = time.monotonic()
+            self.held = (key, pos, quat, msg.header.stamp)
+            return
+        self._act(key, pos, quat, msg.header.stamp)
+
+    def _act(self, key, pos, quat, stamp) -> None:
+        self._apply_staged()
+        o = self.net.act(self.encoder.encode(pos, quat))
+        from_unit(o, self.lower, self.upper, self._q)
+        out = JointState()
+        out.header.stamp = stamp
+        out.name = self.joint_names
+        out.position = self._q.tolist()
+        self.pending_key, self.pending_msg = key, out
+        self.pub_action.publish(out)
+
+    def _on_reward(self, msg: JointState) -> None:
+        try:
+            r = check_reward(msg)
+        except BadMessage as exc:
+            self._drop("reward_" + exc.counter, str(exc))
+            return
+        key = stamp_key(msg.header.stamp)
+        if key != self.pending_key:
+            self._drop("reward_unmatched", f"no pending action has stamp {key}")
+            return
+        self.net.learn(r)
+        self.last_key, self.last_msg = self.pending_key, self.pending_msg
+        self.pending_key = self.pending_msg = None
+        t = self.net.trials
+        if t % self.diag_every == 0:
+            self._publish_diagnostics()
+        if self.checkpoint_every and t % self.checkpoint_every == 0:
+            self.save_checkpoint()
+        self._release_held()
+
+    def _release_held(self) -> None:
+        if self.held is not None:
+            held, self.held = self.held, None
+            self._act(*held)
+
+    def _on_timer(self) -> None:
+        if self.held is not None and time.monotonic() - self.held_since > self.reward_wait:
+            self._drop("abandoned_action", "no reward came for the pending action before a "
+                       "newer trial had waited reward_wait_s")
+            self.pending_key = self.pending_msg = None
+            self._release_held()
+
+    def _publish_diagnostics(self) -> None:
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/learner",
+                              hardware_id="ssrl_ros", message=f"rule {self.net.rule}")
+        values = {"trial": self.net.trials, "updates": self.net.trials,
+                  "rule": self.net.rule, "rule_since_trial": self.rule_since,
+                  "r_hat": self.net.r_hat, "mean_sigma": float(self.net.params.S.mean()),
+                  "answered_resends": self.answered_resends,
+                  "dropped_total": sum(self.dropped.values())}
+        values.update({f"dropped_{k}": v for k, v in sorted(self.dropped.items())})
+        values.update({k: v for k, v in self.net.hyper.as_dict().items()})
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+    def save_checkpoint(self) -> None:
+        if self.checkpoint_path:
+            self.net.save(self.checkpoint_path)
+
+    def close(self) -> None:
+        self.save_checkpoint()
+        try:
+            self._publish_diagnostics()
+        except Exception:  # noqa: BLE001 - the context may already be shut down
+            pass
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(Learner, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

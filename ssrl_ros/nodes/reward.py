@@ -1,0 +1,172 @@
+"""reward: scores each action against the target joints of the same stamp (eq. 12).
+
+Publishes the score on `reward` with the trial's stamp, and reports the end-effector position
+error (metres, forward kinematics of action vs target) on /diagnostics. An action that arrives
+before its target_joints waits up to `match_timeout_s`; a repeated action (the learner answering
+a re-sent target) gets the same reward again; anything malformed is dropped and counted.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+
+import numpy as np
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from ..core.datasets import get_kind
+from ..core.robot import puma560
+from ..core.task import reward_of_joints
+from .common import (QOS, REWARD_NAME, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD,
+                     TOPIC_TARGET_JOINTS, BadMessage, check_joints, declare, run_node, stamp_key)
+
+
+class RewardNode(Node):
+    def __init__(self) -> None:
+        super().__init__("reward")
+        self.kind = get_kind(declare(self, "kind", "6x6", "Data-set kind: fixes the joints "
+                                     "scored", read_only=True))
+        self.diag_every = declare(self, "diagnostics_every", 100,
+                                  "Publish scoring state on /diagnostics every N trials",
+                                  int_range=(1, 10**9))
+        self.match_timeout = declare(self, "match_timeout_s", 2.0,
+                                     "How long an action waits for target_joints of its stamp",
+                                     float_range=(0.001, 3600.0))
+        self.history = declare(self, "history", 1000, "Trials remembered for matching and for "
+                               "answering repeated actions", int_range=(1, 10**7))
+        self.robot = puma560()
+        J = self.kind.n_joints
+        self.names = list(self.robot.joint_names[:J])
+        self.lower = self.robot.lower[:J].copy()
+        self.upper = self.robot.upper[:J].copy()
+        self.targets: OrderedDict[int, np.ndarray] = OrderedDict()
+        self.waiting: OrderedDict[int, tuple[float, np.ndarray]] = OrderedDict()
+        self.scored: OrderedDict[int, tuple[np.ndarray, float]] = OrderedDict()
+        self.count = 0
+        self.repeats = 0
+        self.dropped: dict[str, int] = {}
+        self.err_sum = 0.0
+        self.err_recent: list[float] = []
+        self.last_err = float("nan")
+        self._t = np.empty(J)
+        self._s = np.empty(J)
+        self._q6 = np.zeros((2, 6))
+
+        self.pub_reward = self.create_publisher(JointState, TOPIC_REWARD, QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(JointState, TOPIC_TARGET_JOINTS, self._on_target_joints, QOS)
+        self.create_subscription(JointState, TOPIC_ACTION, self._on_action, QOS)
+        self.create_timer(0.1, self._expire)
+
+    def _drop(self, counter: str, detail: str) -> None:
+        n = self.dropped.get(counter, 0) + 1
+        self.dropped[counter] = n
+        if n <= 3 or n % 1000 == 0:
+            self.get_logger().warn(f"dropped a message ({counter}, {n} so far): {detail}")
+
+    @staticmethod
+    def _remember(table: OrderedDict, key: int, value, limit: int) -> None:
+        table[key] = value
+        table.move_to_end(key)
+        while len(table) > limit:
+            table.popitem(last=False)
+
+    def _on_target_joints(self, msg: JointState) -> None:
+        try:
+            q = check_joints(msg, self.names)
+        except BadMessage as exc:
+            self._drop("target_joints_" + exc.counter, str(exc))
+            return
+        key = stamp_key(msg.header.stamp)
+        self._remember(self.targets, key, q, self.history)
+        if key in self.waiting:
+            _, action = self.waiting.pop(key)
+            self._score(key, q, action)
+
+    def _on_action(self, msg: JointState) -> None:
+        try:
+            q = check_joints(msg, self.names)
+        except BadMessage as exc:
+            self._drop("action_" + exc.counter, str(exc))
+            return
+        key = stamp_key(msg.header.stamp)
+        if key in self.scored:
+            action, r = self.scored[key]
+            if np.array_equal(action, q):
+                self.repeats += 1
+                self._publish(key, r)  # the learner re-sent it: its reward was lost
+            else:
+                self._drop("action_conflicting", f"a different action for scored stamp {key}")
+            return
+        target = self.targets.get(key)
+        if target is None:
+            self._remember(self.waiting, key, (time.monotonic(), q), self.history)
+            return
+        self._score(key, target, q)
+
+    def _expire(self) -> None:
+        now = time.monotonic()
+        while self.waiting:
+            key, (since, _) = next(iter(self.waiting.items()))
+            if now - since < self.match_timeout:
+                break
+            self.waiting.popitem(last=False)
+            self._drop("action_unknown_stamp", f"no target_joints with stamp {key}")
+
+    def _score(self, key: int, target: np.ndarray, action: np.ndarray) -> None:
+        r = float(reward_of_joints(target, action, self.lower, self.upper, self._t, self._s))
+        self._remember(self.scored, key, (action, r), self.history)
+        self._publish(key, r)
+        # end-effector position error; 3-joint kinds keep the wrist at 0
+        J = self.kind.n_joints
+        self._q6[0, :J], self._q6[1, :J] = target, action
+        pos, _ = self.robot.forward_kinematics(self._q6)
+        err = float(np.linalg.norm(pos[0] - pos[1]))
+        self.last_err = err
+        self.err_sum += err
+        self.err_recent.append(err)
+        self.count += 1
+        if self.count % self.diag_every == 0:
+            self._publish_diagnostics()
+
+    def _publish(self, key: int, r: float) -> None:
+        from .common import key_to_stamp
+
+        out = JointState()
+        out.header.stamp = key_to_stamp(key)
+        out.name = [REWARD_NAME]
+        out.position = [r]
+        self.pub_reward.publish(out)
+
+    def _publish_diagnostics(self) -> None:
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/reward",
+                              hardware_id="ssrl_ros", message="scoring")
+        recent = float(np.mean(self.err_recent)) if self.err_recent else float("nan")
+        values = {"scored": self.count, "repeated_actions": self.repeats,
+                  "position_error_m_last": self.last_err,
+                  "position_error_m_recent_mean": recent,
+                  "position_error_m_mean": self.err_sum / self.count if self.count else
+                  float("nan"), "dropped_total": sum(self.dropped.values())}
+        values.update({f"dropped_{k}": v for k, v in sorted(self.dropped.items())})
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+        self.err_recent = []
+
+    def close(self) -> None:
+        try:
+            self._publish_diagnostics()
+        except Exception:  # noqa: BLE001 - the context may already be shut down
+            pass
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RewardNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

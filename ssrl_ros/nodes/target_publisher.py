@@ -1,0 +1,215 @@
+"""target_publisher: the trial clock. Streams the IK targets of one run of the data set.
+
+Publishes trial k as `target_joints` (the true joints, for the reward node) then `target`
+(PoseStamped, for the learner), both stamped with trial k's stamp; publishes trial k + 1 only
+after the reward for trial k; re-sends trial k with the same stamp after `reward_timeout_s`.
+Exits 0 when every trial has been rewarded.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+
+from ..core.datasets import generate_dataset, get_kind
+from ..core.robot import puma560
+from ..core.seeding import generator, run_seeds
+from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_TARGET_JOINTS,
+                     BadMessage, check_reward, declare, declare_phase_parameters, key_to_stamp,
+                     run_node, stamp_key)
+
+
+class TargetPublisher(Node):
+    def __init__(self) -> None:
+        super().__init__("target_publisher")
+        kind = get_kind(declare(self, "kind", "6x6", "Data-set kind (3x3, 6x3, 6x6, 21x3, 30x3, "
+                                "24x6)", read_only=True))
+        seed = declare(self, "seed", 0, "Experiment seed (SPEC §2)", read_only=True,
+                       int_range=(0, 2**31 - 1))
+        run = declare(self, "run", 0, "Run index within the seed", read_only=True,
+                      int_range=(0, 2**31 - 1))
+        trials = declare(self, "trials", 20000, "Trials of the run (phase B from trials // 2)",
+                         read_only=True, int_range=(2, 10**9))
+        layout = declare_phase_parameters(self)
+        self.timeout = declare(self, "reward_timeout_s", 1.0,
+                               "Re-send the current trial when no reward came in this time",
+                               float_range=(0.001, 3600.0))
+        self.max_rate = declare(self, "max_rate_hz", 0.0,
+                                "Upper bound on trials per second; 0 = as fast as the protocol "
+                                "allows", float_range=(0.0, 1e6))
+        self.wait_for_peers = declare(self, "wait_for_subscribers", True,
+                                      "Hold trial 0 until a learner, a reward node and their "
+                                      "topics are matched")
+        self.rewards_out = declare(self, "rewards_out", "",
+                                   "When the run completes, write its per-trial rewards (.npz)",
+                                   read_only=True)
+        self.progress_period = declare(self, "progress_period_s", 0.5,
+                                       "Period of the progress status on /diagnostics",
+                                       float_range=(0.01, 3600.0))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.kind, self.seed, self.run = kind, seed, run
+        self.data = generate_dataset(kind, trials, generator(run_seeds(seed, run).data), layout)
+        self.joint_names = list(puma560().joint_names[: kind.n_joints])
+        self.trials = trials
+        self.rewards = np.full(trials, np.nan)
+        self.stamps = np.zeros(trials, dtype=np.int64)
+        self.k = 0
+        self.waiting = False  # a trial is out, its reward not yet in
+        self.started = False
+        self.sent_at = 0.0
+        self.first_sent_at = 0.0
+        self.next_allowed = 0.0
+        self.resends = 0
+        self.dropped: dict[str, int] = {}
+        self._last_progress = 0.0
+        self._last_progress_k = 0
+        self.done = Future()
+
+        self.pub_joints = self.create_publisher(JointState, TOPIC_TARGET_JOINTS, QOS)
+        self.pub_target = self.create_publisher(PoseStamped, TOPIC_TARGET, QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS)
+        self.timer = self.create_timer(0.005, self._on_timer)
+        self.get_logger().info(
+            f"{kind.name}, seed {seed} run {run}: {trials} trials, phases {layout.name} "
+            f"A={list(layout.phase_a)} B={list(layout.phase_b)}, change at {self.data.change}")
+
+    # -- parameters -------------------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "reward_timeout_s":
+                self.timeout = float(p.value)
+            elif p.name == "max_rate_hz":
+                self.max_rate = float(p.value)
+            elif p.name == "progress_period_s":
+                self.progress_period = float(p.value)
+        return SetParametersResult(successful=True)
+
+    # -- the protocol -----------------------------------------------------------------------
+    def _peers_ready(self) -> bool:
+        return (self.pub_target.get_subscription_count() > 0
+                and self.pub_joints.get_subscription_count() > 0
+                and self.count_publishers(TOPIC_REWARD) > 0)
+
+    def _send(self, resend: bool) -> None:
+        k = self.k
+        now = time.monotonic()
+        if not resend:
+            key = self.get_clock().now().nanoseconds
+            if k > 0 and key <= self.stamps[k - 1]:
+                key = int(self.stamps[k - 1]) + 1  # stamps strictly increase
+            self.stamps[k] = key
+        stamp = key_to_stamp(int(self.stamps[k]))
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = self.joint_names
+        js.position = self.data.joints[k, : self.kind.n_joints].tolist()
+        pose = PoseStamped()
+        pose.header.stamp = stamp
+        pose.header.frame_id = "base_link"
+        p, q = self.data.position[k], self.data.quaternion[k]
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, p)
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = map(float, q)
+        self.pub_joints.publish(js)
+        self.pub_target.publish(pose)
+        self.sent_at = now
+        self.waiting = True
+        if resend:
+            self.resends += 1
+
+    def _on_reward(self, msg: JointState) -> None:
+        try:
+            r = check_reward(msg)
+        except BadMessage as exc:
+            self._drop(exc.counter)
+            return
+        if not self.waiting or stamp_key(msg.header.stamp) != int(self.stamps[self.k]):
+            self._drop("stale_reward")  # a duplicate or a reward for an earlier trial
+            return
+        self.rewards[self.k] = r
+        self.k += 1
+        self.waiting = False
+        if self.k == self.trials:
+            self._finish()
+            return
+        if self.max_rate > 0:
+            self.next_allowed = self.sent_at + 1.0 / self.max_rate
+            if time.monotonic() < self.next_allowed:
+                return  # the timer sends it
+        self._send(resend=False)
+
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            if self.wait_for_peers and not self._peers_ready():
+                return
+            self.started = True
+            self.first_sent_at = now
+            self.get_logger().info("peers matched: starting trial 0")
+            self._send(resend=False)
+            return
+        if self.done.done():
+            return
+        if self.waiting and now - self.sent_at > self.timeout:
+            self.get_logger().warn(f"no reward for trial {self.k} in {self.timeout:g} s: "
+                                   "re-sending it")
+            self._send(resend=True)
+        elif not self.waiting and now >= self.next_allowed:
+            self._send(resend=False)
+        if now - self._last_progress >= self.progress_period:
+            self._publish_progress(now)
+
+    def _drop(self, counter: str) -> None:
+        self.dropped[counter] = self.dropped.get(counter, 0) + 1
+
+    def _publish_progress(self, now: float) -> None:
+        done = self.rewards[: self.k]
+        recent = self.rewards[self._last_progress_k: self.k]
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/target_publisher",
+                              hardware_id="ssrl_ros",
+                              message="done" if self.k == self.trials else "running")
+        values = {"trial": self.k, "trials": self.trials, "change": self.data.change,
+                  "phase": "A" if self.k < self.data.change else "B",
+                  "mean_reward": float(done.mean()) if done.size else float("nan"),
+                  "recent_mean_reward": float(recent.mean()) if recent.size else float("nan"),
+                  "resends": self.resends, "elapsed_s": now - self.first_sent_at}
+        values.update({f"dropped_{k}": v for k, v in self.dropped.items()})
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+        self._last_progress, self._last_progress_k = now, self.k
+
+    def _finish(self) -> None:
+        wall = time.monotonic() - self.first_sent_at
+        self._publish_progress(time.monotonic())
+        if self.rewards_out:
+            np.savez(self.rewards_out, rewards=self.rewards, stamps=self.stamps,
+                     wall_time_s=wall, resends=self.resends, kind=self.kind.name,
+                     seed=self.seed, run=self.run, change=self.data.change)
+        c = self.data.change
+        self.get_logger().info(
+            f"run complete: {self.trials} trials in {wall:.2f} s ({self.trials / wall:.0f} "
+            f"trials/s), mean reward {self.rewards.mean():.4f} (phase A "
+            f"{self.rewards[:c].mean():.4f}, B {self.rewards[c:].mean():.4f}), "
+            f"{self.resends} re-sends")
+        self.timer.cancel()
+        self.done.set_result(0)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TargetPublisher, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
