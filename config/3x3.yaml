@@ -22,6 +22,7 @@
     discount: 0.5
     c_sigma: 1.0
     diagnostics_every: 100
+    diagnostics_period_s: 1.0
     checkpoint_path: ""
     checkpoint_every: 0
     reward_wait_s: 0.5

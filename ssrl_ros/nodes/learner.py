@@ -67,6 +67,9 @@ class Learner(Node):
         self.diag_every = declare(self, "diagnostics_every", 100,
                                   "Publish learner state on /diagnostics every N trials",
                                   int_range=(1, 10**9))
+        self.diag_period = declare(self, "diagnostics_period_s", 1.0,
+                                   "Also publish the state on /diagnostics this often",
+                                   float_range=(0.01, 3600.0), read_only=True)
         self.checkpoint_path = declare(self, "checkpoint_path", "",
                                        "Checkpoint file (.npz): resumed from when it exists, "
                                        "written every checkpoint_every trials and on shutdown",
@@ -117,6 +120,7 @@ class Learner(Node):
         self.create_subscription(PoseStamped, TOPIC_TARGET, self._on_target, QOS)
         self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS)
         self.create_timer(0.05, self._on_timer)
+        self.create_timer(self.diag_period, self._publish_diagnostics)
         self.get_logger().info(f"{kind.name}: {kind.n_inputs} inputs, {self.net.hidden_units} "
                                f"hidden, {kind.n_joints} outputs, rule {self.net.rule}")
 

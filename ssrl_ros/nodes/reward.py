@@ -32,6 +32,9 @@ class RewardNode(Node):
         self.diag_every = declare(self, "diagnostics_every", 100,
                                   "Publish scoring state on /diagnostics every N trials",
                                   int_range=(1, 10**9))
+        self.diag_period = declare(self, "diagnostics_period_s", 1.0,
+                                   "Also publish the state on /diagnostics this often",
+                                   float_range=(0.01, 3600.0), read_only=True)
         self.match_timeout = declare(self, "match_timeout_s", 2.0,
                                      "How long an action waits for target_joints of its stamp",
                                      float_range=(0.001, 3600.0))
@@ -60,6 +63,7 @@ class RewardNode(Node):
         self.create_subscription(JointState, TOPIC_TARGET_JOINTS, self._on_target_joints, QOS)
         self.create_subscription(JointState, TOPIC_ACTION, self._on_action, QOS)
         self.create_timer(0.1, self._expire)
+        self.create_timer(self.diag_period, self._publish_diagnostics)
 
     def _drop(self, counter: str, detail: str) -> None:
         n = self.dropped.get(counter, 0) + 1

@@ -1,0 +1,144 @@
+"""Real node processes over real DDS, confined to loopback in a domain of this session's own."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(100, 199)))
+
+import rclpy  # noqa: E402  (after the environment above)
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "config"
+
+
+class NodeProcess:
+    def __init__(self, node: str, log_dir: Path, kind: str = "6x6", **params):
+        self.name = node
+        self.log = log_dir / f"{node}-{time.monotonic_ns()}.log"
+        cmd = [sys.executable, "-m", f"ssrl_ros.nodes.{node}", "--ros-args", "--params-file",
+               str(CONFIG / f"{kind}.yaml")]
+        for k, v in params.items():
+            cmd += ["-p", f"{k}:={v}"]
+        env = dict(os.environ, PYTHONUNBUFFERED="1",
+                   PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+        self.proc = subprocess.Popen(cmd, stdout=open(self.log, "wb"), stderr=subprocess.STDOUT,
+                                     env=env)
+
+    def wait(self, timeout: float) -> int:
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"{self.name} did not finish in {timeout} s:\n{self.text()}")
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode
+
+    def text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+
+@pytest.fixture
+def launch(tmp_path):
+    procs: list[NodeProcess] = []
+
+    def start(node: str, kind: str = "6x6", **params) -> NodeProcess:
+        p = NodeProcess(node, tmp_path, kind, **params)
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        p.stop()
+
+
+@pytest.fixture(scope="session")
+def ros():
+    """rclpy in the test process (for probes: publishing, parameters, diagnostics)."""
+    rclpy.init()
+    yield rclpy
+    rclpy.try_shutdown()
+
+
+class Probe:
+    """A test-side node: collects /diagnostics statuses and messages on chosen topics."""
+
+    def __init__(self, ros, name: str):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.ros = ros
+        self.node = ros.create_node(name)
+        self.status: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
+
+    def _on_diag(self, msg) -> None:
+        for st in msg.status:
+            self.status[st.name] = {kv.key: kv.value for kv in st.values}
+
+    def get(self, who: str, key: str, default=None):
+        return self.status.get(f"ssrl_ros/{who}", {}).get(key, default)
+
+    def spin_until(self, predicate, timeout: float, what: str = "") -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.ros.spin_once(self.node, timeout_sec=0.05)
+            if predicate():
+                return
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}; "
+                             f"diagnostics: {self.status}")
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ros.spin_once(self.node, timeout_sec=0.05)
+
+    def set_parameters(self, node: str, **values):
+        from rclpy.parameter import Parameter
+        from rcl_interfaces.srv import SetParameters
+
+        client = self.node.create_client(SetParameters, f"/{node}/set_parameters")
+        assert client.wait_for_service(timeout_sec=20), f"/{node}/set_parameters not up"
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                for k, v in values.items()])
+        fut = client.call_async(req)
+        self.ros.spin_until_future_complete(self.node, fut, timeout_sec=20)
+        self.node.destroy_client(client)
+        return fut.result().results
+
+    def get_parameters(self, node: str, *names):
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        client = self.node.create_client(GetParameters, f"/{node}/get_parameters")
+        assert client.wait_for_service(timeout_sec=20)
+        fut = client.call_async(GetParameters.Request(names=list(names)))
+        self.ros.spin_until_future_complete(self.node, fut, timeout_sec=20)
+        self.node.destroy_client(client)
+        return [parameter_value_to_python(v) for v in fut.result().values]
+
+    def close(self) -> None:
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(ros, request):
+    p = Probe(ros, "probe_" + request.node.name.replace("[", "_").replace("]", "").replace(
+        "-", "_")[:40])
+    yield p
+    p.close()

@@ -1,0 +1,68 @@
+"""bringup: three node processes, a progress bar, a summary; clean stops on crash and Ctrl-C."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from .conftest import REPO
+
+
+def bringup(*args, **kw):
+    env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "ssrl_ros.cli.bringup", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def node_processes():
+    out = subprocess.run(["pgrep", "-f", "ssrl_ros.nodes."], capture_output=True, text=True)
+    return [int(p) for p in out.stdout.split()]
+
+
+def test_bringup_runs_to_completion_and_summarises(tmp_path):
+    before = set(node_processes())
+    p = bringup("--kind", "3x3", "--rule", "SSnn", "--trials", "400", "--seed", "2",
+                "--rewards-out", str(tmp_path / "r.npz"))
+    out, err = p.communicate(timeout=180)
+    assert p.returncode == 0, err
+    assert "run complete: 400 trials (3x3, seed 2)" in out
+    assert "post_change_last10" in out and "trials/s" in out
+    assert "trials" in err  # the progress bar
+    import numpy as np
+
+    from ssrl_ros.core.engine import prepare_run, simulate
+
+    np.testing.assert_array_equal(np.load(tmp_path / "r.npz")["rewards"],
+                                  simulate(prepare_run("3x3", 400, 2, 0), "SSnn").rewards)
+    assert set(node_processes()) <= before  # nothing left running
+
+
+def test_bringup_stops_everything_when_a_node_crashes():
+    before = set(node_processes())
+    p = bringup("--kind", "6x6", "--trials", "1000", "--quiet", "--set", "learner.kind=7x7")
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 1
+    assert "learner exited with code 2" in err and "unknown kind '7x7'" in err
+    time.sleep(0.5)
+    assert set(node_processes()) <= before
+
+
+def test_bringup_ctrl_c_stops_cleanly():
+    before = set(node_processes())
+    p = bringup("--kind", "6x6", "--trials", "200000", "--quiet")
+    time.sleep(6)
+    assert p.poll() is None
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and "interrupted" in err
+    time.sleep(0.5)
+    assert set(node_processes()) <= before
+
+
+def test_bringup_rejects_bad_arguments():
+    for args, needle in ((["--kind", "9x9"], "unknown kind"), (["--rule", "XXnn"], "unknown rule"),
+                         (["--set", "planner.x=1"], "unknown node 'planner'")):
+        p = bringup(*args)
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 2 and needle in err and "Traceback" not in err
