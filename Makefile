@@ -28,8 +28,7 @@ venv: $(STAMP)
 ## build: colcon build of the ament_python package into install/ (the `ros2 run` layout)
 build: $(STAMP)
 	PATH="$(BIN):$$PATH" AMENT_PREFIX_PATH="$(abspath $(VENV))" \
-	  $(BIN)/colcon --log-base log build --paths . --build-base build --install-base install \
-	  --event-handlers console_cohesion- summary+
+	  $(BIN)/colcon --log-base log build --paths . --build-base build --install-base install
 
 ## test: set up, build with colcon, run the whole suite (what CI runs)
 test: build
