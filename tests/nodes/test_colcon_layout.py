@@ -16,7 +16,7 @@ EXECUTABLES = ("target_publisher", "learner", "reward", "bringup", "ssrl")
 
 
 def install_base() -> Path:
-    base = Path(os.environ.get("SSRL_INSTALL_BASE", REPO / "install"))
+    base = Path(os.environ.get("SSRL_INSTALL_BASE", REPO / "install")).resolve()
     if not (base / "ssrl_ros").is_dir():
         pytest.fail(f"no colcon install in {base}: run `make test` (it builds with colcon) or "
                     "set SSRL_INSTALL_BASE")
