@@ -4,11 +4,18 @@
   <name>ssrl_ros</name>
   <version>0.1.0</version>
   <description>Stochastic-synapse reinforcement learning (Shah and Hougen, IJCNN 2020) for a PUMA 560
-    inverse-kinematics task in a sharply changing environment: learning core, batch engine and
-    the paper's experiment.</description>
+    inverse-kinematics task in a sharply changing environment: target publisher, learner and
+    reward nodes, a batch engine and the paper's experiment.</description>
   <maintainer email="ssrl_ros@example.com">ssrl_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
