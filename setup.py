@@ -27,6 +27,8 @@ setup(
             "target_publisher = ssrl_ros.nodes.target_publisher:main",
             "learner = ssrl_ros.nodes.learner:main",
             "reward = ssrl_ros.nodes.reward:main",
+            "recorder = ssrl_ros.nodes.recorder:main",
+            "replay = ssrl_ros.cli.replay:main",
         ],
     },
 )

@@ -11,6 +11,7 @@
     reward_timeout_s: 1.0
     max_rate_hz: 0.0
     wait_for_subscribers: true
+    min_subscribers: 1
     progress_period_s: 0.5
     # learner
     rule: SSin

@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "config/<kind>.yaml of the installed package)")
     p.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                    help="extra parameter override for one node, e.g. learner.c_sigma=0.5")
+    p.add_argument("--record", nargs="?", const="", default=None, metavar="FILE",
+                   help="record the run to MCAP (default runs/<kind>_<rule>_<time>.mcap)")
     p.add_argument("--rewards-out", default=None, help="also keep the per-trial rewards (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -180,7 +182,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix="ssrl_bringup_"))
     rewards_file = Path(args.rewards_out) if args.rewards_out else work / "rewards.npz"
     overrides["target_publisher"]["rewards_out"] = str(rewards_file)
-    commands = {n: node_command(n, params_file, overrides[n]) for n in NODES}
+    nodes = list(NODES)
+    record_path = None
+    if args.record is not None:
+        record_path = args.record or time.strftime(
+            f"runs/{args.kind}_{args.rule or 'rule'}_%Y%m%d_%H%M%S.mcap")
+        if os.path.exists(record_path):
+            print(f"bringup: error: {record_path} exists; recordings are never overwritten",
+                  file=sys.stderr)
+            return 2
+        overrides["recorder"] = {"output": os.path.abspath(record_path)}
+        overrides["target_publisher"]["min_subscribers"] = "2"
+        nodes.append("recorder")
+    commands = {n: node_command(n, params_file, overrides[n]) for n in nodes}
     trials = args.trials or 20000
     bar = ProgressBar(trials, unit="trials", enabled=not args.quiet)
     print(f"bringup: {args.kind}, rule {args.rule or '(params file)'}, logs in {work}",
@@ -225,6 +239,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bar.done = bar.total
         bar.close("done")
         print(summarise(rewards_file, wall))
+        if record_path:
+            print(f"  recording: {record_path}")
     return code
 
 

@@ -190,8 +190,35 @@ def _report(folder: Path, permutations: int, quiet: bool, wall: float | None = N
     return 0
 
 
+def cmd_report_recordings(args: argparse.Namespace) -> int:
+    import warnings
+
+    from ..io.recording import TruncatedRecording, load_run
+    from ..report.recordings import write_recording_report
+
+    if not args.out:
+        raise UsageError("reports on recordings need --out DIR")
+    out = Path(args.out)
+    _prepare_output(out, args.force, is_dir=True)
+    runs = []
+    for path in args.folder:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TruncatedRecording)
+            runs.append(load_run(path))
+        for w in caught:
+            print(f"{PROG}: warning: {w.message}", file=sys.stderr)
+    written = write_recording_report(runs, out)
+    print((out / "summary.md").read_text())
+    print(f"wrote {', '.join(str(p) for p in written)}")
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
-    folder = Path(args.folder)
+    if any(str(p).endswith(".mcap") for p in args.folder):
+        return cmd_report_recordings(args)
+    if len(args.folder) != 1:
+        raise UsageError("give one experiment folder, or one or more .mcap recordings")
+    folder = Path(args.folder[0])
     if not folder.is_dir():
         raise UsageError(f"{folder} is not a folder (expected an experiment output folder)")
     return _report(folder, args.permutations, args.quiet)
@@ -252,8 +279,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_experiment)
 
-    r = sub.add_parser("report", help="re-render tables and figures from DIR/rewards.npz")
-    r.add_argument("folder", metavar="DIR")
+    r = sub.add_parser("report", help="re-render an experiment folder from DIR/rewards.npz, or "
+                                      "report on recordings (FILE.mcap ... --out DIR)")
+    r.add_argument("folder", metavar="DIR|FILE.mcap", nargs="+")
+    r.add_argument("--out", default=None, help="output folder (recordings)")
+    r.add_argument("--force", action="store_true", help="write into an existing --out folder")
     r.add_argument("--permutations", type=int, default=9999)
     r.add_argument("--quiet", action="store_true")
     r.set_defaults(func=cmd_report)

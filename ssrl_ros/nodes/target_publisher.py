@@ -28,16 +28,22 @@ from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_T
 
 
 class TargetPublisher(Node):
-    def __init__(self) -> None:
-        super().__init__("target_publisher")
-        kind = get_kind(declare(self, "kind", "6x6", "Data-set kind (3x3, 6x3, 6x6, 21x3, 30x3, "
-                                "24x6)", read_only=True))
+    """`data`: a prepared trial sequence (replay); by default the run's data set is generated.
+    `open_loop_hz` > 0: publish at that rate without waiting for rewards (replay --rate)."""
+
+    def __init__(self, node_name: str = "target_publisher", data=None,
+                 open_loop_hz: float = 0.0) -> None:
+        super().__init__(node_name)
+        kind = get_kind(declare(self, "kind", data.kind.name if data is not None else "6x6",
+                                "Data-set kind (3x3, 6x3, 6x6, 21x3, 30x3, 24x6)",
+                                read_only=True))
         seed = declare(self, "seed", 0, "Experiment seed (SPEC §2)", read_only=True,
                        int_range=(0, 2**31 - 1))
         run = declare(self, "run", 0, "Run index within the seed", read_only=True,
                       int_range=(0, 2**31 - 1))
-        trials = declare(self, "trials", 20000, "Trials of the run (phase B from trials // 2)",
-                         read_only=True, int_range=(2, 10**9))
+        trials = declare(self, "trials", data.trials if data is not None else 20000,
+                         "Trials of the run (phase B from trials // 2)", read_only=True,
+                         int_range=(2, 10**9))
         layout = declare_phase_parameters(self)
         self.timeout = declare(self, "reward_timeout_s", 1.0,
                                "Re-send the current trial when no reward came in this time",
@@ -48,6 +54,9 @@ class TargetPublisher(Node):
         self.wait_for_peers = declare(self, "wait_for_subscribers", True,
                                       "Hold trial 0 until a learner, a reward node and their "
                                       "topics are matched")
+        self.min_subscribers = declare(self, "min_subscribers", 1,
+                                       "Subscribers of target and target_joints to wait for "
+                                       "(2 with a recorder)", int_range=(0, 1000))
         self.rewards_out = declare(self, "rewards_out", "",
                                    "When the run completes, write its per-trial rewards (.npz)",
                                    read_only=True)
@@ -57,7 +66,12 @@ class TargetPublisher(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.kind, self.seed, self.run = kind, seed, run
-        self.data = generate_dataset(kind, trials, generator(run_seeds(seed, run).data), layout)
+        if data is None:
+            data = generate_dataset(kind, trials, generator(run_seeds(seed, run).data), layout)
+        self.data = data
+        trials = min(trials, data.trials)
+        self.open_loop_hz = float(open_loop_hz)
+        self.sent: dict[int, int] = {}  # stamp -> trial (open loop)
         self.joint_names = list(puma560().joint_names[: kind.n_joints])
         self.trials = trials
         self.rewards = np.full(trials, np.nan)
@@ -96,12 +110,12 @@ class TargetPublisher(Node):
 
     # -- the protocol -----------------------------------------------------------------------
     def _peers_ready(self) -> bool:
-        return (self.pub_target.get_subscription_count() > 0
-                and self.pub_joints.get_subscription_count() > 0
+        return (self.pub_target.get_subscription_count() >= self.min_subscribers
+                and self.pub_joints.get_subscription_count() >= self.min_subscribers
                 and self.count_publishers(TOPIC_REWARD) > 0)
 
     def _send(self, resend: bool) -> None:
-        k = self.k
+        k = min(self.k, self.trials - 1)
         now = time.monotonic()
         if not resend:
             key = self.get_clock().now().nanoseconds
@@ -133,6 +147,15 @@ class TargetPublisher(Node):
         except BadMessage as exc:
             self._drop(exc.counter)
             return
+        if self.open_loop_hz > 0:
+            trial = self.sent.get(stamp_key(msg.header.stamp))
+            if trial is None or not np.isnan(self.rewards[trial]):
+                self._drop("stale_reward")
+                return
+            self.rewards[trial] = r
+            if not np.isnan(self.rewards).any():
+                self._finish()
+            return
         if not self.waiting or stamp_key(msg.header.stamp) != int(self.stamps[self.k]):
             self._drop("stale_reward")  # a duplicate or a reward for an earlier trial
             return
@@ -160,7 +183,16 @@ class TargetPublisher(Node):
             return
         if self.done.done():
             return
-        if self.waiting and now - self.sent_at > self.timeout:
+        if self.open_loop_hz > 0:
+            if self.k < self.trials and now >= self.next_allowed:
+                self._send(resend=False)
+                self.sent[int(self.stamps[self.k])] = self.k
+                self.k += 1
+                self.next_allowed = now + 1.0 / self.open_loop_hz
+            elif self.k == self.trials and now - self.sent_at > self.timeout:
+                self.get_logger().warn("open loop: no more rewards coming; finishing")
+                self._finish()
+        elif self.waiting and now - self.sent_at > self.timeout:
             self.get_logger().warn(f"no reward for trial {self.k} in {self.timeout:g} s: "
                                    "re-sending it")
             self._send(resend=True)
@@ -178,7 +210,8 @@ class TargetPublisher(Node):
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/target_publisher",
                               hardware_id="ssrl_ros",
                               message="done" if self.k == self.trials else "running")
-        values = {"trial": self.k, "trials": self.trials, "change": self.data.change,
+        values = {"kind": self.kind.name, "trial": self.k, "trials": self.trials,
+                  "change": self.data.change,
                   "phase": "A" if self.k < self.data.change else "B",
                   "mean_reward": float(done.mean()) if done.size else float("nan"),
                   "recent_mean_reward": float(recent.mean()) if recent.size else float("nan"),
@@ -191,6 +224,8 @@ class TargetPublisher(Node):
         self._last_progress, self._last_progress_k = now, self.k
 
     def _finish(self) -> None:
+        if self.done.done():
+            return
         wall = time.monotonic() - self.first_sent_at
         self._publish_progress(time.monotonic())
         if self.rewards_out:
@@ -200,9 +235,9 @@ class TargetPublisher(Node):
         c = self.data.change
         self.get_logger().info(
             f"run complete: {self.trials} trials in {wall:.2f} s ({self.trials / wall:.0f} "
-            f"trials/s), mean reward {self.rewards.mean():.4f} (phase A "
-            f"{self.rewards[:c].mean():.4f}, B {self.rewards[c:].mean():.4f}), "
-            f"{self.resends} re-sends")
+            f"trials/s), mean reward {np.nanmean(self.rewards):.4f} (phase A "
+            f"{np.nanmean(self.rewards[:c]):.4f}, B {np.nanmean(self.rewards[c:]):.4f}), "
+            f"{self.resends} re-sends, {int(np.isnan(self.rewards).sum())} unrewarded")
         self.timer.cancel()
         self.done.set_result(0)
 

@@ -1,0 +1,119 @@
+"""A rosbag2-style MCAP writer: the `mcap` library's Writer, by composition.
+
+Profile `ros2`; one `ros2msg` schema per type with the full definition text; `cdr` channels
+with `offered_qos_profiles` (rosbag2 QoS YAML) and `topic_type_hash` metadata; chunked, zstd
+compressed. `flush()` closes the open chunk so a killed process loses only what came after.
+
+    with McapRecorder("run.mcap") as rec:
+        ch = rec.add_channel("reward", "sensor_msgs/msg/JointState", qos_yaml, type_hash)
+        rec.write(ch, cdr_bytes, log_time_ns, publish_time_ns)
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer
+
+from .. import __version__
+from ..errors import OutputExistsError
+from .msgdefs import full_definition
+
+PROFILE = "ros2"
+
+
+def qos_yaml(profiles: list[dict]) -> str:
+    """rosbag2's offered_qos_profiles YAML for a list of QoS dicts (see `qos_to_dict`)."""
+    lines = []
+    for p in profiles:
+        first = True
+        for key in ("history", "depth", "reliability", "durability", "deadline", "lifespan",
+                    "liveliness", "liveliness_lease_duration",
+                    "avoid_ros_namespace_conventions"):
+            v = p[key]
+            lead = "- " if first else "  "
+            first = False
+            if isinstance(v, tuple):
+                lines.append(f"{lead}{key}:")
+                lines.append(f"    sec: {v[0]}")
+                lines.append(f"    nsec: {v[1]}")
+            elif isinstance(v, bool):
+                lines.append(f"{lead}{key}: {'true' if v else 'false'}")
+            else:
+                lines.append(f"{lead}{key}: {v}")
+    return "\n".join(lines) + ("\n" if lines else "")
+
+
+class McapRecorder:
+    """Write ROS 2 messages (already CDR-serialised) to a new MCAP file."""
+
+    def __init__(self, path: str | os.PathLike, chunk_size: int = 512 * 1024):
+        self.path = Path(path)
+        self._chunk_size = chunk_size
+        self._file = None
+        self._writer: Writer | None = None
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._seq: dict[int, int] = {}
+        self.messages = 0
+
+    # -- life cycle -------------------------------------------------------------------------
+    def start(self) -> "McapRecorder":
+        try:
+            self._file = open(self.path, "xb")  # never overwrite
+        except FileExistsError:
+            raise OutputExistsError(f"{self.path} exists; recordings are never overwritten") \
+                from None
+        self._writer = Writer(self._file, chunk_size=self._chunk_size,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile=PROFILE, library=f"ssrl_ros {__version__} recorder")
+        return self
+
+    def finish(self) -> None:
+        """Write the summary, statistics and index, and close the file (idempotent)."""
+        if self._writer is not None:
+            writer, self._writer = self._writer, None
+            try:
+                writer.finish()
+            finally:
+                self._file.close()
+
+    def __enter__(self) -> "McapRecorder":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.finish()
+
+    @property
+    def active(self) -> bool:
+        return self._writer is not None
+
+    # -- content ----------------------------------------------------------------------------
+    def add_channel(self, topic: str, type_name: str, offered_qos: str = "",
+                    type_hash: str = "") -> int:
+        if topic in self._channels:
+            return self._channels[topic]
+        schema = self._schemas.get(type_name)
+        if schema is None:
+            schema = self._writer.register_schema(type_name, "ros2msg",
+                                                  full_definition(type_name).encode())
+            self._schemas[type_name] = schema
+        meta = {"offered_qos_profiles": offered_qos}
+        if type_hash:
+            meta["topic_type_hash"] = type_hash
+        cid = self._writer.register_channel(topic, "cdr", schema, meta)
+        self._channels[topic] = cid
+        self._seq[cid] = 0
+        return cid
+
+    def write(self, channel: int, data: bytes, log_time: int, publish_time: int) -> None:
+        self._writer.add_message(channel, log_time=log_time, data=data,
+                                 publish_time=publish_time, sequence=self._seq[channel])
+        self._seq[channel] += 1
+        self.messages += 1
+
+    def flush(self) -> None:
+        """Close the open chunk and push everything to the OS."""
+        if self._writer is not None:
+            self._writer.flush()
