@@ -34,9 +34,9 @@ build: $(STAMP)
 test: build
 	SSRL_INSTALL_BASE=install $(BIN)/python -m pytest -q tests
 
-## run: the main job, the three-node graph on $(KIND) with $(RULE), $(TRIALS) trials
+## run: the main job: the three-node graph on $(KIND) with $(RULE), $(TRIALS) trials, recorded to runs/*.mcap
 run: $(STAMP)
-	$(BIN)/bringup --kind $(KIND) --rule $(RULE) --trials $(TRIALS) $(ARGS)
+	$(BIN)/bringup --kind $(KIND) --rule $(RULE) --trials $(TRIALS) --record $(ARGS)
 
 ## experiment: the paper's full protocol in the batch engine, into runs/paper/
 experiment: $(STAMP)

@@ -1,0 +1,99 @@
+"""MCAP writing and reading without ROS: schema text, round trips, truncation, bad files."""
+
+import warnings
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from ssrl_ros.errors import DataFileError, OutputExistsError
+from ssrl_ros.io.mcap_recorder import McapRecorder, qos_yaml
+from ssrl_ros.io.msgdefs import SEPARATOR, full_definition
+from ssrl_ros.io.recording import TruncatedRecording, read_messages
+
+QOS = {"history": "keep_last", "depth": 50, "reliability": "reliable", "durability": "volatile",
+       "deadline": (9223372036, 854775807), "lifespan": (9223372036, 854775807),
+       "liveliness": "automatic", "liveliness_lease_duration": (9223372036, 854775807),
+       "avoid_ros_namespace_conventions": False}
+
+
+def test_joint_state_schema_has_its_dependencies_in_rosbag2_format():
+    text = full_definition("sensor_msgs/msg/JointState")
+    assert text.startswith("# This is a message that holds data to describe the state")
+    assert f"\n{SEPARATOR}\nMSG: std_msgs/Header\n" in text
+    assert f"\n{SEPARATOR}\nMSG: builtin_interfaces/Time\n" in text
+    assert text.count("MSG: ") == 2 and len(SEPARATOR) == 80
+
+
+def test_qos_yaml_parses_as_rosbag2_profiles():
+    profiles = yaml.safe_load(qos_yaml([QOS, dict(QOS, reliability="best_effort")]))
+    assert [p["reliability"] for p in profiles] == ["reliable", "best_effort"]
+    assert profiles[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+
+
+def _cdr_joint_state(stamp_sec: int, value: float) -> bytes:
+    from mcap_ros2._dynamic import serialize_dynamic  # the independent encoder
+
+    enc = serialize_dynamic("sensor_msgs/msg/JointState",
+                            full_definition("sensor_msgs/msg/JointState"))
+    return enc["sensor_msgs/msg/JointState"](
+        {"header": {"stamp": {"sec": stamp_sec, "nanosec": 5}, "frame_id": ""},
+         "name": ["reward"], "position": [value], "velocity": [], "effort": []})
+
+
+def write_file(path, n=50, flush_every=10):
+    with McapRecorder(path) as rec:
+        ch = rec.add_channel("/reward", "sensor_msgs/msg/JointState", qos_yaml([QOS]),
+                             "RIHS01_abc")
+        for i in range(n):
+            rec.write(ch, _cdr_joint_state(i, i / n), log_time=1000 + i, publish_time=900 + i)
+            if (i + 1) % flush_every == 0:
+                rec.flush()
+
+
+def test_round_trip_through_a_real_file(tmp_path):
+    path = tmp_path / "r.mcap"
+    write_file(path)
+    reader = make_reader(open(path, "rb"))
+    assert reader.get_header().profile == "ros2"
+    summary = reader.get_summary()
+    (ch,) = summary.channels.values()
+    assert ch.message_encoding == "cdr" and ch.metadata["topic_type_hash"] == "RIHS01_abc"
+    assert summary.schemas[ch.schema_id].encoding == "ros2msg"
+    assert summary.statistics.message_count == 50 and len(summary.chunk_indexes) >= 5
+    got = list(read_messages(path))
+    assert [m.header.stamp.sec for _, _, m in got] == list(range(50))
+    assert [m.position[0] for _, _, m in got] == [i / 50 for i in range(50)]
+    assert [t for _, t, _ in got] == [1000 + i for i in range(50)]
+
+
+def test_never_overwrites(tmp_path):
+    path = tmp_path / "r.mcap"
+    path.write_bytes(b"precious")
+    with pytest.raises(OutputExistsError):
+        McapRecorder(path).start()
+    assert path.read_bytes() == b"precious"
+
+
+def test_truncated_file_is_read_up_to_its_last_whole_chunk(tmp_path):
+    path = tmp_path / "r.mcap"
+    write_file(path, n=100, flush_every=10)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = list(read_messages(cut))
+    assert 30 <= len(got) < 100
+    assert [m.header.stamp.sec for _, _, m in got] == list(range(len(got)))
+    assert len(caught) == 1 and issubclass(caught[0].category, TruncatedRecording)
+    assert "read %d messages" % len(got) in str(caught[0].message)
+
+
+def test_not_mcap_is_one_clear_error(tmp_path):
+    bad = tmp_path / "x.mcap"
+    bad.write_text("hello")
+    with pytest.raises(DataFileError, match="not an MCAP file"):
+        list(read_messages(bad))
+    with pytest.raises(DataFileError, match="no such file"):
+        list(read_messages(tmp_path / "missing.mcap"))

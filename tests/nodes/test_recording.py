@@ -1,0 +1,196 @@
+"""Recordings of real runs: content, format, signals, replay and reports."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from ssrl_ros.cli.main import main as ssrl_main
+from ssrl_ros.core.engine import prepare_run, simulate
+from ssrl_ros.io.recording import TruncatedRecording, load_run, read_messages
+from ssrl_ros.nodes.common import QOS
+
+from .conftest import REPO
+
+TRIALS = 300
+
+
+def stamp(m):
+    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    path, rewards = d / "run.mcap", d / "rewards.npz"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", "21x3",
+                           "--rule", "RSin", "--seed", "4", "--trials", str(TRIALS), "--quiet",
+                           "--record", str(path), "--rewards-out", str(rewards)], env=env,
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    return path, np.load(rewards)["rewards"]
+
+
+def test_every_trial_recorded_once_in_protocol_order(recorded):
+    path, rewards = recorded
+    reader = make_reader(open(path, "rb"), decoder_factories=[DecoderFactory()])
+    assert reader.get_summary() is not None  # finished: summary, statistics, index
+    seen: dict[str, dict[int, list]] = {t: {} for t in
+                                        ("/target", "/target_joints", "/action", "/reward")}
+    for schema, channel, message, msg in reader.iter_decoded_messages():
+        if channel.topic in seen:
+            seen[channel.topic].setdefault(stamp(msg), []).append((message.publish_time, msg))
+    stamps = sorted(seen["/target"])
+    assert len(stamps) == TRIALS
+    for topic, by_stamp in seen.items():
+        assert sorted(by_stamp) == stamps, topic
+        assert all(len(v) == 1 for v in by_stamp.values()), f"{topic}: a trial twice"
+    data = prepare_run("21x3", TRIALS, 4, 0).dataset
+    for k, s in enumerate(stamps):
+        t_target = seen["/target"][s][0][0]
+        t_action, action = seen["/action"][s][0]
+        t_reward, reward = seen["/reward"][s][0]
+        # source times (log_time is when the recorder got it, in its own order)
+        assert seen["/target_joints"][s][0][0] <= t_target <= t_action <= t_reward
+        target = seen["/target"][s][0][1]
+        p, o = target.pose.position, target.pose.orientation
+        assert [p.x, p.y, p.z] == data.position[k].tolist()
+        assert [o.x, o.y, o.z, o.w] == data.quaternion[k].tolist()
+        assert target.header.frame_id == "base_link"
+        assert list(seen["/target_joints"][s][0][1].position) == data.joints[k, :3].tolist()
+        assert list(action.name) == ["waist", "shoulder", "elbow"]
+        assert reward.position[0] == rewards[k]
+
+
+def test_schemas_and_channel_metadata_are_rosbag2s(recorded):
+    path, _ = recorded
+    summary = make_reader(open(path, "rb")).get_summary()
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    js = summary.schemas[by_topic["/action"].schema_id]
+    assert js.name == "sensor_msgs/msg/JointState" and js.encoding == "ros2msg"
+    text = js.data.decode()
+    assert "\n" + "=" * 80 + "\nMSG: std_msgs/Header\n" in text
+    assert "\nMSG: builtin_interfaces/Time\n" in text
+    for ch in by_topic.values():
+        assert ch.message_encoding == "cdr"
+        profiles = yaml.safe_load(ch.metadata["offered_qos_profiles"])
+        assert isinstance(profiles, list) and profiles
+        assert {"reliability", "durability", "history", "depth", "deadline"} <= set(profiles[0])
+        assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+    assert by_topic["/reward"].metadata and yaml.safe_load(
+        by_topic["/reward"].metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
+
+
+def test_replay_reproduces_the_recorded_rewards(recorded, launch, tmp_path):
+    path, rewards = recorded
+    launch("reward", "21x3")
+    launch("learner", "21x3", rule="RSin", seed=4)
+    out = tmp_path / "replayed.npz"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.replay", str(path), "--lockstep",
+                           "--ros-args", "-p", f"rewards_out:={out}"], env=env,
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    np.testing.assert_array_equal(np.load(out)["rewards"], rewards)
+
+
+def test_replay_with_another_rule_trains_on_the_same_targets(recorded, launch, tmp_path):
+    path, rewards = recorded
+    launch("reward", "21x3")
+    launch("learner", "21x3", rule="SSin", seed=4)
+    out = tmp_path / "other.npz"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.replay", str(path), "--ros-args",
+                           "-p", f"rewards_out:={out}"], env=env, capture_output=True,
+                          text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    other = np.load(out)["rewards"]
+    # the same stream as the batch engine's run 4/0 under SSin
+    np.testing.assert_array_equal(other, simulate(prepare_run("21x3", TRIALS, 4, 0),
+                                                  "SSin").rewards)
+    assert not np.array_equal(other, rewards)
+
+
+def test_report_on_one_and_two_recordings(recorded, tmp_path, capsys):
+    path, rewards = recorded
+    assert ssrl_main(["report", str(path), "--out", str(tmp_path / "one")]) == 0
+    for name in ("summary.csv", "summary.md", "rewards_run.png"):
+        assert (tmp_path / "one" / name).stat().st_size > 0
+    md = (tmp_path / "one" / "summary.md").read_text()
+    assert "21x3" in md and "RSin (0)" in md and "mm" in md
+    run = load_run(path)
+    assert run.trials == TRIALS and np.array_equal(run.rewards, rewards) and run.kind == "21x3"
+    other = tmp_path / "copy.mcap"
+    other.write_bytes(path.read_bytes())
+    assert ssrl_main(["report", str(path), str(other), "--out", str(tmp_path / "two")]) == 0
+    assert (tmp_path / "two" / "comparison.png").stat().st_size > 0
+    assert ssrl_main(["report", str(path), "--out", str(tmp_path / "two")]) == 1  # exists
+
+
+def test_report_and_replay_on_bad_files(tmp_path, capsys):
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("not mcap")
+    assert ssrl_main(["report", str(bad), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert "not an MCAP file" in err and len(err.strip().splitlines()) == 1
+    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.replay", str(bad)],
+                          env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2 and "not an MCAP file" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def _record_while_publishing(launch, probe, tmp_path, seconds, stop_signal):
+    from sensor_msgs.msg import JointState
+
+    path = tmp_path / "sig.mcap"
+    rec = launch("recorder", topics="[reward]", output=str(path), flush_period_s=0.5)
+    pub = probe.node.create_publisher(JointState, "reward", QOS)
+    probe.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the recorder")
+    probe.spin_for(0.5)
+    sent = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = JointState(name=["reward"], position=[0.5])
+        m.header.stamp.sec = sent
+        pub.publish(m)
+        sent += 1
+        probe.spin_for(0.01)
+    probe.spin_for(0.2)
+    rec.proc.send_signal(stop_signal)
+    rec.proc.wait(20)
+    return path, sent
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_finish_the_file(launch, probe, tmp_path, sig):
+    path, sent = _record_while_publishing(launch, probe, tmp_path, 1.5, sig)
+    summary = make_reader(open(path, "rb")).get_summary()
+    assert summary is not None and summary.statistics.message_count == sent
+
+
+def test_sigkill_loses_at_most_about_the_last_second(launch, probe, tmp_path):
+    path, sent = _record_while_publishing(launch, probe, tmp_path, 3.0, signal.SIGKILL)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always", TruncatedRecording)
+        got = list(read_messages(path))
+    rate = sent / 3.0
+    assert len(got) >= sent - 1.2 * rate, (len(got), sent)
+    assert [m.header.stamp.sec for _, _, m in got] == list(range(len(got)))
+
+
+def test_recorder_never_overwrites(launch, tmp_path):
+    path = tmp_path / "keep.mcap"
+    path.write_bytes(b"keep me")
+    rec = launch("recorder", output=str(path))
+    assert rec.wait(60) != 0 and "never overwritten" in rec.text()
+    assert path.read_bytes() == b"keep me"
