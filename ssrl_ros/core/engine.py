@@ -173,34 +173,31 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
                    workers: int | None = None) -> dict[str, np.ndarray]:
     """Rewards per kind, shape (rules, runs, trials), float64.
 
-    The main thread generates each run's inputs while the pool works on earlier runs; at most
-    a few runs are held in memory at once."""
+    One job per run: generate its inputs, then run every rule on them. Jobs run on a thread
+    pool (numpy's generators and the kernels release the GIL); a few runs are in flight."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     results: dict[str, np.ndarray] = {}
     lock = threading.Lock()
 
-    def job(kind: str, out: np.ndarray, inputs: RunInputs, rule: str) -> None:
-        out[:] = simulate(inputs, rule, cfg.hyper).rewards
-        if progress is not None:
-            with lock:
-                progress(kind, rule, cfg.trials)
+    def job(kind: str, out: np.ndarray, run: int) -> None:
+        inputs = prepare_run(kind, cfg.trials, cfg.seed, run, cfg.layout, cfg.hidden_units)
+        for i, rule in enumerate(cfg.rules):
+            out[i, run] = simulate(inputs, rule, cfg.hyper).rewards
+            if progress is not None:
+                with lock:
+                    progress(kind, rule, cfg.trials)
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        inflight: deque[list[Future]] = deque()
+        inflight: deque[Future] = deque()
         for kind in cfg.kinds:
             out = np.empty((len(cfg.rules), cfg.runs, cfg.trials))
             results[kind] = out
             for run in range(cfg.runs):
-                inputs = prepare_run(kind, cfg.trials, cfg.seed, run, cfg.layout,
-                                     cfg.hidden_units)
-                inflight.append([pool.submit(job, kind, out[i, run], inputs, rule)
-                                 for i, rule in enumerate(cfg.rules)])
-                while len(inflight) > 2:
-                    for fut in inflight.popleft():
-                        fut.result()
+                inflight.append(pool.submit(job, kind, out, run))
+                while len(inflight) > 2 * workers:
+                    inflight.popleft().result()
         while inflight:
-            for fut in inflight.popleft():
-                fut.result()
+            inflight.popleft().result()
     return results
 
 

@@ -26,4 +26,4 @@ def kernel(fn: Callable[..., Any]) -> Callable[..., Any]:
     results must be bit-identical wherever the kernel runs)."""
     if not HAVE_NUMBA:
         return fn
-    return numba.njit(cache=True, nogil=True)(fn)
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)

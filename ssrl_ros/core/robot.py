@@ -6,12 +6,14 @@ Parameters come from `config/puma560.yaml`. Everything here is vectorised over p
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import load_yaml
 from ..errors import ConfigError
+from .jit import kernel
 
 
 @dataclass(frozen=True)
@@ -36,23 +38,40 @@ class Robot:
 
         Link transform: Rz(theta) Tz(d) Tx(a) Rx(alpha).
         """
-        q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+        q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=np.float64)))
         if q.shape[1] != self.dof:
             raise ValueError(f"expected {self.dof} joint values per pose, got {q.shape[1]}")
-        n = q.shape[0]
-        rot = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-        pos = np.zeros((n, 3))
-        for i in range(self.dof):
-            ct, st = np.cos(q[:, i]), np.sin(q[:, i])
-            ca, sa = np.cos(self.alpha[i]), np.sin(self.alpha[i])
-            link = np.empty((n, 3, 3))
-            link[:, 0, 0], link[:, 0, 1], link[:, 0, 2] = ct, -st * ca, st * sa
-            link[:, 1, 0], link[:, 1, 1], link[:, 1, 2] = st, ct * ca, -ct * sa
-            link[:, 2, 0], link[:, 2, 1], link[:, 2, 2] = 0.0, sa, ca
-            offset = np.stack([self.a[i] * ct, self.a[i] * st, np.full(n, self.d[i])], axis=1)
-            pos = pos + np.einsum("nij,nj->ni", rot, offset)
-            rot = np.einsum("nij,njk->nik", rot, link)
+        pos = np.empty((q.shape[0], 3))
+        rot = np.empty((q.shape[0], 3, 3))
+        _dh_chain(q, self.a, self.d, np.cos(self.alpha), np.sin(self.alpha), pos, rot)
         return pos, rot
+
+
+@kernel
+def _dh_chain(q, a, d, ca, sa, pos, rot):
+    """Compose the DH link transforms of every pose, in scalars (no temporaries)."""
+    for n in range(q.shape[0]):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        p0, p1, p2 = 0.0, 0.0, 0.0
+        for i in range(q.shape[1]):
+            ct, st = math.cos(q[n, i]), math.sin(q[n, i])
+            # link = [[ct, -st ca, st sa], [st, ct ca, -ct sa], [0, sa, ca]], offset (a ct, a st, d)
+            o0, o1, o2 = a[i] * ct, a[i] * st, d[i]
+            p0 += r00 * o0 + r01 * o1 + r02 * o2
+            p1 += r10 * o0 + r11 * o1 + r12 * o2
+            p2 += r20 * o0 + r21 * o1 + r22 * o2
+            l01, l02, l11, l12 = -st * ca[i], st * sa[i], ct * ca[i], -ct * sa[i]
+            l21, l22 = sa[i], ca[i]
+            r00, r01, r02 = (r00 * ct + r01 * st, r00 * l01 + r01 * l11 + r02 * l21,
+                             r00 * l02 + r01 * l12 + r02 * l22)
+            r10, r11, r12 = (r10 * ct + r11 * st, r10 * l01 + r11 * l11 + r12 * l21,
+                             r10 * l02 + r11 * l12 + r12 * l22)
+            r20, r21, r22 = (r20 * ct + r21 * st, r20 * l01 + r21 * l11 + r22 * l21,
+                             r20 * l02 + r21 * l12 + r22 * l22)
+        pos[n, 0], pos[n, 1], pos[n, 2] = p0, p1, p2
+        rot[n, 0, 0], rot[n, 0, 1], rot[n, 0, 2] = r00, r01, r02
+        rot[n, 1, 0], rot[n, 1, 1], rot[n, 1, 2] = r10, r11, r12
+        rot[n, 2, 0], rot[n, 2, 1], rot[n, 2, 2] = r20, r21, r22
 
 
 def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:

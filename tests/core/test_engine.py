@@ -104,3 +104,29 @@ def test_bad_config_rejected(bad):
 
 def test_kind_sizes():
     assert get_kind("30x3").n_inputs == 30 and get_kind("24x6").n_joints == 6
+
+
+def test_compiled_kernels_agree_with_the_numpy_reference():
+    from ssrl_ros.core.reference import run_reference
+    from ssrl_ros.core.rules import HyperParameters
+
+    trials = 300
+    for kind in ("6x6", "21x3"):
+        inputs = prepare_run(kind, trials, seed=2, run=0)
+        rules = list(RULE_NAMES)
+        B = len(rules)
+        d = inputs.dataset
+        J = d.kind.n_joints
+        p = inputs.params
+        robot = puma560()
+        rewards = run_reference(
+            np.broadcast_to(d.inputs, (B, *d.inputs.shape)).copy(),
+            np.broadcast_to(d.targets, (B, *d.targets.shape)).copy(),
+            np.broadcast_to(inputs.noise, (B, *inputs.noise.shape)).copy(),
+            np.broadcast_to(p.V, (B, *p.V.shape)).copy(),
+            np.broadcast_to(p.W, (B, *p.W.shape)).copy(),
+            np.broadcast_to(p.S, (B, *p.S.shape)).copy(), rules, HyperParameters(),
+            robot.lower[:J], robot.upper[:J])
+        for b, rule in enumerate(rules):
+            np.testing.assert_allclose(simulate(inputs, rule).rewards, rewards[b], rtol=0,
+                                       atol=1e-9, err_msg=f"{kind} {rule}")
