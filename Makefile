@@ -14,7 +14,7 @@ KIND   ?= 6x6
 RULE   ?= SSin
 TRIALS ?= 20000
 
-.PHONY: venv build test run experiment clean
+.PHONY: venv build test run experiment bench clean
 
 $(STAMP):
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,10 @@ run: $(STAMP)
 ## experiment: the paper's full protocol in the batch engine, into runs/paper/
 experiment: $(STAMP)
 	$(BIN)/ssrl experiment --out runs/paper $(ARGS)
+
+## bench: the performance measurements of docs/benchmarks.md, printed as one table
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run.py $(ARGS)
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

@@ -1,0 +1,55 @@
+"""A plain two-process DDS ping-pong with rclpy (the middleware's limit for a lockstep graph).
+
+    python pingpong.py pong &           # echoes 'ping' -> 'pong'
+    python pingpong.py ping SECONDS     # prints round trips per second
+"""
+
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def main() -> int:
+    role = sys.argv[1]
+    rclpy.init()
+    node = rclpy.create_node(f"bench_{role}")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    if role == "pong":
+        pub = node.create_publisher(JointState, "pong", QOS)
+        node.create_subscription(JointState, "ping", pub.publish, QOS)
+        try:
+            ex.spin()
+        except KeyboardInterrupt:
+            pass
+        return 0
+    seconds = float(sys.argv[2])
+    pub = node.create_publisher(JointState, "ping", QOS)
+    count = [0]
+    msg = JointState(name=["a"] * 6, position=[0.1] * 6)
+
+    def on_pong(_m):
+        count[0] += 1
+        pub.publish(msg)
+
+    node.create_subscription(JointState, "pong", on_pong, QOS)
+    while pub.get_subscription_count() == 0 or node.count_publishers("pong") == 0:
+        ex.spin_once(timeout_sec=0.05)
+    time.sleep(0.5)
+    pub.publish(msg)
+    start = time.monotonic()
+    while time.monotonic() - start < seconds:
+        ex.spin_once(timeout_sec=0.1)
+    print(f"{count[0] / (time.monotonic() - start):.1f}")
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,217 @@
+"""`make bench`: the performance targets of issue 5, measured in one run, printed as one table.
+
+Every ratio compares two numbers measured here, now, on this machine.
+    python benchmarks/run.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+from ssrl_ros.core.engine import ExperimentConfig, prepare_run, run_experiment, simulate  # noqa
+from ssrl_ros.core.network import Network, layer_sizes  # noqa: E402
+from ssrl_ros.core.datasets import get_kind  # noqa: E402
+from ssrl_ros.core.reference import run_reference  # noqa: E402
+from ssrl_ros.core.robot import puma560  # noqa: E402
+from ssrl_ros.core.rules import RULE_NAMES, HyperParameters  # noqa: E402
+
+ROWS: list[tuple[str, str, str]] = []
+
+
+def row(name: str, value: str, target: str = "") -> None:
+    ROWS.append((name, value, target))
+    print(f"  {name:58s} {value:>22s}  {target}", flush=True)
+
+
+def machine() -> str:
+    cpu = "?"
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    import numba
+
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy "
+            f"{np.__version__}, numba {numba.__version__}")
+
+
+def peak_flops() -> float:
+    n = 2000
+    a = np.random.default_rng(0).standard_normal((n, n))
+    a @ a
+    best = min(_time(lambda: a @ a) for _ in range(3))
+    return 2 * n**3 / best
+
+
+def _time(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def useful_flops_per_trial(kind: str) -> int:
+    """Multiply-adds counted as 2: forward (hidden 2IH, output 3KJ), hidden error (2KJ + 2HJ),
+    hidden update (2IH), output updates (~10KJ)."""
+    k = get_kind(kind)
+    n_in, n_h, n_k, n_out = layer_sizes(k.n_inputs, k.n_joints)
+    return 4 * n_in * n_h + 15 * n_k * n_out + 2 * n_h * n_out
+
+
+def engine_full(runs: int, trials: int) -> tuple[float, float]:
+    code = ("import time, resource, sys; sys.path.insert(0, %r)\n"
+            "from ssrl_ros.core.engine import ExperimentConfig, run_experiment\n"
+            "run_experiment(ExperimentConfig(kinds=['3x3'], runs=1, trials=200))\n"  # compile
+            "t = time.perf_counter()\n"
+            "run_experiment(ExperimentConfig(runs=%d, trials=%d))\n"
+            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+            % (str(ROOT), runs, trials))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=ENV).stdout.split()
+    return float(out[0]), float(out[1]) / 1024
+
+
+def engine_vs_reference(trials: int = 1000) -> tuple[float, float, float]:
+    """(engine s, reference s, useful flops) on the same slice: 6x6 and 30x3, 8 rules, 2 runs."""
+    t_engine = t_ref = flops = 0.0
+    robot = puma560()
+    for kind in ("6x6", "30x3"):
+        for run in range(2):
+            inputs = prepare_run(kind, trials, 0, run)
+            simulate(inputs, "SSin")
+            t_engine += _time(lambda: [simulate(inputs, r) for r in RULE_NAMES])
+            d, p, B = inputs.dataset, inputs.params, len(RULE_NAMES)
+            J = d.kind.n_joints
+
+            def rep(a):
+                return np.broadcast_to(a, (B, *a.shape)).copy()
+
+            args = (rep(d.inputs), rep(d.targets), rep(inputs.noise), rep(p.V), rep(p.W),
+                    rep(p.S), list(RULE_NAMES), HyperParameters(), robot.lower[:J],
+                    robot.upper[:J])
+            t_ref += _time(lambda: run_reference(*args))
+            flops += useful_flops_per_trial(kind) * trials * B
+    return t_engine, t_ref, flops
+
+
+def single_step() -> float:
+    net = Network(6, 6, rule="SSin", seed=0)
+    xs = np.random.default_rng(0).uniform(size=(20000, 6))
+    for x in xs[:200]:
+        net.act(x)
+        net.learn(0.9)
+    samples = []
+    for i in range(0, 20000, 100):
+        t = time.perf_counter()
+        for x in xs[i:i + 100]:
+            net.act(x)
+            net.learn(0.9)
+        samples.append((time.perf_counter() - t) / 100)
+    return statistics.median(samples)
+
+
+def bringup(kind: str, trials: int, record: Path | None = None) -> float:
+    cmd = [sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", kind, "--trials",
+           str(trials), "--quiet"]
+    if record is not None:
+        cmd += ["--record", str(record)]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=1800)
+    m = re.search(r"= (\d+) trials/s", out.stdout)
+    if out.returncode != 0 or not m:
+        raise RuntimeError(f"bringup failed:\n{out.stderr[-2000:]}")
+    return float(m.group(1))
+
+
+def pingpong(seconds: float = 5.0) -> float:
+    script = str(ROOT / "benchmarks" / "pingpong.py")
+    pong = subprocess.Popen([sys.executable, script, "pong"], env=ENV)
+    try:
+        out = subprocess.run([sys.executable, script, "ping", str(seconds)], env=ENV,
+                             capture_output=True, text=True, timeout=120, check=True)
+        return float(out.stdout.split()[-1])
+    finally:
+        pong.send_signal(2)
+        pong.wait(10)
+
+
+def scaling(trials_list, runs_list) -> list[tuple[int, int, float]]:
+    out = []
+    for runs, trials in [(r, 2000) for r in runs_list] + [(10, t) for t in trials_list]:
+        cfg = ExperimentConfig(kinds=["6x6"], runs=runs, trials=trials)
+        out.append((runs, trials, _time(lambda: run_experiment(cfg))))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="smaller budgets (a smoke run)")
+    args = ap.parse_args()
+    q = args.quick
+    print(f"machine: {machine()}")
+    print(f"  {'measure':58s} {'value':>22s}  target")
+    peak = peak_flops()
+    row("peak float64 matmul (2000x2000)", f"{peak / 1e9:.1f} GFLOP/s")
+
+    runs, trials = (5, 20000) if q else (50, 20000)
+    wall, rss = engine_full(runs, trials)
+    work = 6 * 8 * runs * trials
+    row(f"batch engine, full protocol ({work / 1e6:.0f} M network-trials)", f"{wall:.1f} s",
+        "<= 15 s (50 runs)")
+    row("batch engine peak RSS", f"{rss:.0f} MB", "<= 2048 MB")
+
+    t_eng, t_ref, flops = engine_vs_reference(500 if q else 1000)
+    row("engine vs plain vectorised numpy (same slice)", f"{t_ref / t_eng:.1f}x faster", ">= 5x")
+    per_trial = sum(useful_flops_per_trial(k) for k in ("3x3", "6x3", "6x6", "21x3", "30x3",
+                                                         "24x6")) / 6
+    achieved = work * per_trial / wall
+    row("engine useful FLOP/s / peak matmul FLOP/s", f"{100 * achieved / peak:.1f} %")
+    row("  (slice: engine useful GFLOP/s, single thread)", f"{flops / t_eng / 1e9:.2f}")
+
+    step = single_step()
+    row("single learner step (act + learn, 6x6), median", f"{step * 1e6:.1f} us", "<= 30 us")
+
+    g_trials = 3000 if q else 20000
+    rtt = pingpong(3 if q else 5)
+    row("DDS ping-pong, two rclpy processes", f"{rtt:.0f} round trips/s")
+    plain = bringup("6x6", g_trials)
+    row(f"bringup 6x6, {g_trials} trials", f"{plain:.0f} trials/s", ">= 1000")
+    row("  trials/s / round trips/s", f"{plain / rtt:.2f}", ">= 0.5")
+    rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}.mcap")
+    try:
+        rec = bringup("6x6", g_trials, rec_path)
+        size = rec_path.stat().st_size
+    finally:
+        rec_path.unlink(missing_ok=True)
+    row("bringup 6x6 with recording", f"{rec:.0f} trials/s")
+    row("  recording cost", f"{100 * (1 - rec / plain):.0f} %", "<= 10 %")
+    row(f"  recording size per {g_trials} trials", f"{size / 1e6:.1f} MB")
+
+    print("scaling (6x6, 8 rules):")
+    for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],
+                                     [1, 10, 50, 200] if not q else [1, 10, 50]):
+        per = t / (8 * runs_ * trials_) * 1e9
+        row(f"  runs {runs_:4d} x trials {trials_:6d}", f"{t:.2f} s = {per:.0f} ns/trial")
+    (ROOT / "benchmarks" / "last_results.json").write_text(json.dumps(
+        {"machine": machine(), "rows": ROWS}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
