@@ -91,6 +91,37 @@ def check_reward(msg: Any) -> float:
     return r
 
 
+def status_array(node: Node, name: str, message: str, values: dict) -> "DiagnosticArray":
+    """A /diagnostics message with one OK status `ssrl_ros/<name>` holding `values`."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"ssrl_ros/{name}",
+                          hardware_id="ssrl_ros", message=message,
+                          values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    arr = DiagnosticArray(status=[st])
+    arr.header.stamp = node.get_clock().now().to_msg()
+    return arr
+
+
+class DropCounter(dict):
+    """Counts dropped messages by reason; logs the first few of each and every 1000th."""
+
+    def __init__(self, logger):
+        super().__init__()
+        self._logger = logger
+
+    def drop(self, counter: str, detail: str = "") -> None:
+        n = self.get(counter, 0) + 1
+        self[counter] = n
+        if detail and (n <= 3 or n % 1000 == 0):
+            self._logger.warn(f"dropped a message ({counter}, {n} so far): {detail}")
+
+    def as_values(self) -> dict:
+        out = {"dropped_total": sum(self.values())}
+        out.update({f"dropped_{k}": v for k, v in sorted(self.items())})
+        return out
+
+
 def declare(node: Node, name: str, default: Any, description: str, *, read_only: bool = False,
             int_range: tuple[int, int] | None = None,
             float_range: tuple[float, float] | None = None,

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -28,8 +28,8 @@ from ..core.rules import RULE_NAMES, HyperParameters, parse_rule
 from ..core.task import from_unit
 from ..errors import SsrlError
 from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET,
-                     BadMessage, check_pose, check_reward, declare, declare_phase_parameters,
-                     run_node, stamp_key)
+                     BadMessage, DropCounter, check_pose, check_reward, declare,
+                     declare_phase_parameters, run_node, stamp_key, status_array)
 
 # ROS parameter name -> HyperParameters field
 HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
@@ -111,7 +111,7 @@ class Learner(Node):
         self.held = None  # a newer target waiting for the pending action's reward
         self.held_since = 0.0
         self.answered_resends = 0
-        self.dropped: dict[str, int] = {}
+        self.dropped = DropCounter(self.get_logger())
         self._q = np.empty(kind.n_joints)
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -162,17 +162,11 @@ class Learner(Node):
         self._publish_diagnostics()
 
     # -- the trial --------------------------------------------------------------------------
-    def _drop(self, counter: str, detail: str = "") -> None:
-        n = self.dropped.get(counter, 0) + 1
-        self.dropped[counter] = n
-        if n <= 3 or n % 1000 == 0:
-            self.get_logger().warn(f"dropped a message ({counter}, {n} so far): {detail}")
-
     def _on_target(self, msg: PoseStamped) -> None:
         try:
             pos, quat = check_pose(msg)
         except BadMessage as exc:
-            self._drop("target_" + exc.counter, str(exc))
+            self.dropped.drop("target_" + exc.counter, str(exc))
             return
         key = stamp_key(msg.header.stamp)
         if key == self.pending_key:
@@ -184,7 +178,7 @@ class Learner(Node):
             self.pub_action.publish(self.last_msg)  # its reward was lost on the way back
             return
         if self.last_key is not None and key < self.last_key:
-            self._drop("target_stale", f"stamp {key} is older than the last trial")
+            self.dropped.drop("target_stale", f"stamp {key} is older than the last trial")
             return
         if self.pending_key is not None:
             # The publisher only moves on after our reward was sent, so it is on its way (the
@@ -210,11 +204,11 @@ class Learner(Node):
         try:
             r = check_reward(msg)
         except BadMessage as exc:
-            self._drop("reward_" + exc.counter, str(exc))
+            self.dropped.drop("reward_" + exc.counter, str(exc))
             return
         key = stamp_key(msg.header.stamp)
         if key != self.pending_key:
-            self._drop("reward_unmatched", f"no pending action has stamp {key}")
+            self.dropped.drop("reward_unmatched", f"no pending action has stamp {key}")
             return
         self.net.learn(r)
         self.last_key, self.last_msg = self.pending_key, self.pending_msg
@@ -233,25 +227,19 @@ class Learner(Node):
 
     def _on_timer(self) -> None:
         if self.held is not None and time.monotonic() - self.held_since > self.reward_wait:
-            self._drop("abandoned_action", "no reward came for the pending action before a "
+            self.dropped.drop("abandoned_action", "no reward came for the pending action before a "
                        "newer trial had waited reward_wait_s")
             self.pending_key = self.pending_msg = None
             self._release_held()
 
     def _publish_diagnostics(self) -> None:
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/learner",
-                              hardware_id="ssrl_ros", message=f"rule {self.net.rule}")
         values = {"trial": self.net.trials, "updates": self.net.trials,
                   "rule": self.net.rule, "rule_since_trial": self.rule_since,
                   "r_hat": self.net.r_hat, "mean_sigma": float(self.net.params.S.mean()),
-                  "answered_resends": self.answered_resends,
-                  "dropped_total": sum(self.dropped.values())}
-        values.update({f"dropped_{k}": v for k, v in sorted(self.dropped.items())})
-        values.update({k: v for k, v in self.net.hyper.as_dict().items()})
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(arr)
+                  "answered_resends": self.answered_resends}
+        values.update(self.dropped.as_values())
+        values.update(self.net.hyper.as_dict())
+        self.pub_diag.publish(status_array(self, "learner", f"rule {self.net.rule}", values))
 
     def save_checkpoint(self) -> None:
         if self.checkpoint_path:

@@ -13,7 +13,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -21,7 +21,8 @@ from ..core.datasets import get_kind
 from ..core.robot import puma560
 from ..core.task import reward_of_joints
 from .common import (QOS, REWARD_NAME, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD,
-                     TOPIC_TARGET_JOINTS, BadMessage, check_joints, declare, run_node, stamp_key)
+                     TOPIC_TARGET_JOINTS, BadMessage, DropCounter, check_joints, declare,
+                     key_to_stamp, run_node, stamp_key, status_array)
 
 
 class RewardNode(Node):
@@ -50,7 +51,7 @@ class RewardNode(Node):
         self.scored: OrderedDict[int, tuple[np.ndarray, float]] = OrderedDict()
         self.count = 0
         self.repeats = 0
-        self.dropped: dict[str, int] = {}
+        self.dropped = DropCounter(self.get_logger())
         self.err_sum = 0.0
         self.err_recent: list[float] = []
         self.last_err = float("nan")
@@ -65,12 +66,6 @@ class RewardNode(Node):
         self.create_timer(0.1, self._expire)
         self.create_timer(self.diag_period, self._publish_diagnostics)
 
-    def _drop(self, counter: str, detail: str) -> None:
-        n = self.dropped.get(counter, 0) + 1
-        self.dropped[counter] = n
-        if n <= 3 or n % 1000 == 0:
-            self.get_logger().warn(f"dropped a message ({counter}, {n} so far): {detail}")
-
     @staticmethod
     def _remember(table: OrderedDict, key: int, value, limit: int) -> None:
         table[key] = value
@@ -82,7 +77,7 @@ class RewardNode(Node):
         try:
             q = check_joints(msg, self.names)
         except BadMessage as exc:
-            self._drop("target_joints_" + exc.counter, str(exc))
+            self.dropped.drop("target_joints_" + exc.counter, str(exc))
             return
         key = stamp_key(msg.header.stamp)
         self._remember(self.targets, key, q, self.history)
@@ -94,7 +89,7 @@ class RewardNode(Node):
         try:
             q = check_joints(msg, self.names)
         except BadMessage as exc:
-            self._drop("action_" + exc.counter, str(exc))
+            self.dropped.drop("action_" + exc.counter, str(exc))
             return
         key = stamp_key(msg.header.stamp)
         if key in self.scored:
@@ -103,7 +98,7 @@ class RewardNode(Node):
                 self.repeats += 1
                 self._publish(key, r)  # the learner re-sent it: its reward was lost
             else:
-                self._drop("action_conflicting", f"a different action for scored stamp {key}")
+                self.dropped.drop("action_conflicting", f"a different action for scored stamp {key}")
             return
         target = self.targets.get(key)
         if target is None:
@@ -118,7 +113,7 @@ class RewardNode(Node):
             if now - since < self.match_timeout:
                 break
             self.waiting.popitem(last=False)
-            self._drop("action_unknown_stamp", f"no target_joints with stamp {key}")
+            self.dropped.drop("action_unknown_stamp", f"no target_joints with stamp {key}")
 
     def _score(self, key: int, target: np.ndarray, action: np.ndarray) -> None:
         r = float(reward_of_joints(target, action, self.lower, self.upper, self._t, self._s))
@@ -137,8 +132,6 @@ class RewardNode(Node):
             self._publish_diagnostics()
 
     def _publish(self, key: int, r: float) -> None:
-        from .common import key_to_stamp
-
         out = JointState()
         out.header.stamp = key_to_stamp(key)
         out.name = [REWARD_NAME]
@@ -146,19 +139,14 @@ class RewardNode(Node):
         self.pub_reward.publish(out)
 
     def _publish_diagnostics(self) -> None:
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/reward",
-                              hardware_id="ssrl_ros", message="scoring")
         recent = float(np.mean(self.err_recent)) if self.err_recent else float("nan")
         values = {"scored": self.count, "repeated_actions": self.repeats,
                   "position_error_m_last": self.last_err,
                   "position_error_m_recent_mean": recent,
                   "position_error_m_mean": self.err_sum / self.count if self.count else
-                  float("nan"), "dropped_total": sum(self.dropped.values())}
-        values.update({f"dropped_{k}": v for k, v in sorted(self.dropped.items())})
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(arr)
+                  float("nan")}
+        values.update(self.dropped.as_values())
+        self.pub_diag.publish(status_array(self, "reward", "scoring", values))
         self.err_recent = []
 
     def close(self) -> None:

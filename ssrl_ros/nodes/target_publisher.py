@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -23,8 +23,8 @@ from ..core.datasets import generate_dataset, get_kind
 from ..core.robot import puma560
 from ..core.seeding import generator, run_seeds
 from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_TARGET_JOINTS,
-                     BadMessage, check_reward, declare, declare_phase_parameters, key_to_stamp,
-                     run_node, stamp_key)
+                     BadMessage, DropCounter, check_reward, declare, declare_phase_parameters,
+                     key_to_stamp, run_node, stamp_key, status_array)
 
 
 class TargetPublisher(Node):
@@ -83,7 +83,7 @@ class TargetPublisher(Node):
         self.first_sent_at = 0.0
         self.next_allowed = 0.0
         self.resends = 0
-        self.dropped: dict[str, int] = {}
+        self.dropped = DropCounter(self.get_logger())
         self._last_progress = 0.0
         self._last_progress_k = 0
         self.done = Future()
@@ -145,19 +145,19 @@ class TargetPublisher(Node):
         try:
             r = check_reward(msg)
         except BadMessage as exc:
-            self._drop(exc.counter)
+            self.dropped.drop(exc.counter)
             return
         if self.open_loop_hz > 0:
             trial = self.sent.get(stamp_key(msg.header.stamp))
             if trial is None or not np.isnan(self.rewards[trial]):
-                self._drop("stale_reward")
+                self.dropped.drop("stale_reward")
                 return
             self.rewards[trial] = r
             if not np.isnan(self.rewards).any():
                 self._finish()
             return
         if not self.waiting or stamp_key(msg.header.stamp) != int(self.stamps[self.k]):
-            self._drop("stale_reward")  # a duplicate or a reward for an earlier trial
+            self.dropped.drop("stale_reward")  # a duplicate or a reward for an earlier trial
             return
         self.rewards[self.k] = r
         self.k += 1
@@ -201,26 +201,19 @@ class TargetPublisher(Node):
         if now - self._last_progress >= self.progress_period:
             self._publish_progress(now)
 
-    def _drop(self, counter: str) -> None:
-        self.dropped[counter] = self.dropped.get(counter, 0) + 1
-
     def _publish_progress(self, now: float) -> None:
         done = self.rewards[: self.k]
         recent = self.rewards[self._last_progress_k: self.k]
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name="ssrl_ros/target_publisher",
-                              hardware_id="ssrl_ros",
-                              message="done" if self.k == self.trials else "running")
         values = {"kind": self.kind.name, "trial": self.k, "trials": self.trials,
                   "change": self.data.change,
                   "phase": "A" if self.k < self.data.change else "B",
-                  "mean_reward": float(done.mean()) if done.size else float("nan"),
-                  "recent_mean_reward": float(recent.mean()) if recent.size else float("nan"),
-                  "resends": self.resends, "elapsed_s": now - self.first_sent_at}
-        values.update({f"dropped_{k}": v for k, v in self.dropped.items()})
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(arr)
+                  "mean_reward": float(np.nanmean(done)) if done.size else float("nan"),
+                  "recent_mean_reward": float(np.nanmean(recent)) if recent.size else
+                  float("nan"), "resends": self.resends, "elapsed_s": now - self.first_sent_at}
+        values.update(self.dropped.as_values())
+        self.pub_diag.publish(status_array(self, "target_publisher",
+                                           "done" if self.k == self.trials else "running",
+                                           values))
         self._last_progress, self._last_progress_k = now, self.k
 
     def _finish(self) -> None:
