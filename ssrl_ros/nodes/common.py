@@ -32,9 +32,11 @@ TOPIC_REWARD = "reward"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 REWARD_NAME = "reward"
 
-# Reliable, volatile, a short queue: the lockstep protocol keeps at most a few messages in flight.
+# Reliable, volatile. The lockstep protocol keeps only a few messages in flight, but a reliable
+# writer keeps just `depth` samples for a slow reader: a recorder that stalls for a moment (a
+# chunk being compressed, a busy CPU) must not lose any, so the queue holds ~1 s of trials.
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                 history=HistoryPolicy.KEEP_LAST, depth=50)
+                 history=HistoryPolicy.KEEP_LAST, depth=1000)
 
 
 class BadMessage(ValueError):

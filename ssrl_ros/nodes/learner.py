@@ -114,6 +114,7 @@ class Learner(Node):
         self.dropped = DropCounter(self.get_logger())
         self._q = np.empty(kind.n_joints)
 
+        self._warm_up()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pub_action = self.create_publisher(JointState, TOPIC_ACTION, QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
@@ -123,6 +124,14 @@ class Learner(Node):
         self.create_timer(self.diag_period, self._publish_diagnostics)
         self.get_logger().info(f"{kind.name}: {kind.n_inputs} inputs, {self.net.hidden_units} "
                                f"hidden, {kind.n_joints} outputs, rule {self.net.rule}")
+
+    def _warm_up(self) -> None:
+        """Compile the kernels now, on a throw-away network, so trial 0 is answered at once."""
+        scratch = Network(self.kind.n_inputs, self.kind.n_joints,
+                          hidden_units=self.net.hidden_units)
+        o = scratch.act(self.encoder.encode(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0])))
+        scratch.learn(0.5)
+        from_unit(o, self.lower, self.upper, self._q)
 
     # -- parameters: validated here, applied at the start of the next trial ------------------
     def _on_set_parameters(self, params) -> SetParametersResult:

@@ -59,6 +59,9 @@ class RewardNode(Node):
         self._s = np.empty(J)
         self._q6 = np.zeros((2, 6))
 
+        # compile the kernels before the first action arrives
+        reward_of_joints(self.lower, self.lower, self.lower, self.upper, self._t, self._s)
+        self.robot.forward_kinematics(self._q6)
         self.pub_reward = self.create_publisher(JointState, TOPIC_REWARD, QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
         self.create_subscription(JointState, TOPIC_TARGET_JOINTS, self._on_target_joints, QOS)
