@@ -162,6 +162,10 @@ class TargetPublisher(Node):
         self.rewards[self.k] = r
         self.k += 1
         self.waiting = False
+        tenth = self.trials // 10
+        if tenth and self.k % tenth == 0 and self.k < self.trials:
+            self.get_logger().info(f"trial {self.k}/{self.trials}, mean reward of the last "
+                                   f"{tenth}: {np.mean(self.rewards[self.k - tenth:self.k]):.4f}")
         if self.k == self.trials:
             self._finish()
             return
