@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -141,7 +140,6 @@ def _experiment_config(args: argparse.Namespace):
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     from ..core.engine import config_summary, run_experiment
-    from ..report.render import write_report
     from ..report.results import Results, save_results
 
     cfg = _experiment_config(args)

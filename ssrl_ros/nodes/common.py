@@ -93,7 +93,7 @@ def check_reward(msg: Any) -> float:
     return r
 
 
-def status_array(node: Node, name: str, message: str, values: dict) -> "DiagnosticArray":
+def status_array(node: Node, name: str, message: str, values: dict):
     """A /diagnostics message with one OK status `ssrl_ros/<name>` holding `values`."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 

@@ -10,6 +10,7 @@ and leaves what was written readable; the node keeps running so the run itself i
 from __future__ import annotations
 
 import importlib
+import os
 import time
 
 from rclpy.node import Node
@@ -59,8 +60,6 @@ class Recorder(Node):
                          "often", float_range=(0.05, 60.0), read_only=True)
         if not self.output:
             self.output = time.strftime("runs/recording_%Y%m%d_%H%M%S.mcap")
-        import os
-
         os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
         self.rec = McapRecorder(self.output).start()
         self.failed = False
