@@ -189,8 +189,8 @@ class Network:
         x = np.asarray(x, dtype=np.float64)
         if x.shape != (self.n_inputs,):
             raise ValueError(f"expected {self.n_inputs} inputs, got shape {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("inputs must be finite")
+        if not np.all((x >= 0.0) & (x <= 1.0)):  # also rejects NaN
+            raise ValueError("inputs must lie in [0, 1] (SPEC §2)")
         self._x[:] = x
         self._z[:] = self.noise.standard_normal(self._z.shape)
         p = self.params
@@ -204,8 +204,8 @@ class Network:
         if not self.pending:
             raise RuntimeError("learn() without a pending action (call act() first)")
         r = float(reward)
-        if not np.isfinite(r):
-            raise ValueError(f"reward must be finite, got {reward!r}")
+        if not 0.0 <= r <= 1.0:  # eq. 12's range; also rejects NaN and infinities
+            raise ValueError(f"reward must lie in [0, 1], got {reward!r}")
         hp, rule, p = self.hyper, self._rule, self.params
         a = r - self.r_hat
         update(self._x, p.V, p.W, p.S, self._z, self._eps, self._y, a, hp.lam, hp.eta_w,

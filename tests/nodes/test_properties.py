@@ -1,0 +1,96 @@
+"""Property-based tests (hypothesis) of the message checks and of parameter validation:
+nothing crashes, nothing invalid passes, every rejection says why."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+
+from ssrl_ros.core.network import Network
+from ssrl_ros.core.rules import HyperParameters
+from ssrl_ros.errors import ParameterError
+from ssrl_ros.nodes.common import BadMessage, check_joints, check_pose, check_reward
+
+ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
+NAMES = ["waist", "shoulder", "elbow", "wrist_roll", "wrist_bend", "wrist_swivel"]
+COUNTERS = {"non_finite", "out_of_range", "wrong_names", "wrong_length", "malformed"}
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(ANY_FLOAT, min_size=7, max_size=7))
+def test_check_pose(v):
+    m = PoseStamped()
+    p, o = m.pose.position, m.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v
+    try:
+        pos, quat = check_pose(m)
+    except BadMessage as exc:
+        assert exc.counter in COUNTERS and str(exc)
+        return
+    assert np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))
+    assert abs(np.linalg.norm(quat) - 1) <= 1e-6 and np.max(np.abs(pos)) <= 100
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from(NAMES + ["x", ""]), max_size=7), st.lists(ANY_FLOAT, max_size=7))
+def test_check_joints(names, values):
+    m = JointState(name=names, position=values)
+    try:
+        q = check_joints(m, NAMES[:3])
+    except BadMessage as exc:
+        assert exc.counter in COUNTERS and str(exc)
+        return
+    assert names == NAMES[:3] and q.shape == (3,) and np.all(np.isfinite(q))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from(["reward", "r"]), max_size=2), st.lists(ANY_FLOAT, max_size=2))
+def test_check_reward(names, values):
+    m = JointState(name=names, position=values)
+    try:
+        r = check_reward(m)
+    except BadMessage as exc:
+        assert exc.counter in COUNTERS
+        return
+    assert names == ["reward"] and 0.0 <= r <= 1.0 and math.isfinite(r)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(st.sampled_from(["lam", "eta_w", "eta_sigma", "eta_hidden", "discount",
+                                        "c_sigma"]), ANY_FLOAT))
+def test_hyper_parameters_valid_or_rejected_with_reason(values):
+    try:
+        hp = HyperParameters(**values)
+    except ParameterError as exc:
+        assert any(k in str(exc) for k in values)
+        return
+    d = hp.as_dict()
+    assert all(math.isfinite(v) for v in d.values())
+    assert d["lam"] > 0 and 0 <= d["discount"] <= 1
+    assert min(d["eta_w"], d["eta_sigma"], d["eta_hidden"], d["c_sigma"]) >= 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.lists(st.one_of(ANY_FLOAT, st.floats(0, 1)), min_size=6,
+                                   max_size=6), st.one_of(ANY_FLOAT, st.floats(0, 1))),
+                min_size=1, max_size=30))
+def test_network_state_never_takes_invalid_values(steps):
+    net = Network(6, 6, seed=0)
+    for x, r in steps:
+        try:
+            net.act(np.array(x))
+        except ValueError:
+            assert not all(0 <= v <= 1 for v in x)
+            continue
+        try:
+            net.learn(r)
+        except ValueError:
+            assert not 0 <= r <= 1
+            assert net.pending  # a rejected reward leaves the sample pending
+    for a in (net.params.V, net.params.W, net.params.S):
+        assert np.all(np.isfinite(a))
+    assert net.params.S.min() >= 0 and math.isfinite(net.r_hat)
