@@ -1,0 +1,63 @@
+"""Fault injection on real processes: a learner killed and resumed from its checkpoint."""
+
+import shutil
+import signal
+
+import numpy as np
+
+from ssrl_ros.core.engine import prepare_run
+from ssrl_ros.core.network import Network
+from ssrl_ros.core.robot import puma560
+from ssrl_ros.core.task import from_unit, joint_reward
+
+
+def continue_offline(ck, data, start, trials):
+    """Rewards of the checkpointed network fed trials start.. (the learner node's loop)."""
+    net = Network.load(ck)
+    J = data.kind.n_joints
+    lo, hi = puma560().lower[:J].copy(), puma560().upper[:J].copy()
+    q = np.empty(J)
+    out = []
+    for k in range(start, trials):
+        from_unit(net.act(data.inputs[k]), lo, hi, q)
+        out.append(joint_reward(data.joints[k, :J], q, lo, hi))
+        net.learn(out[-1])
+    return np.array(out)
+
+
+def test_learner_killed_and_resumed_from_its_checkpoint(launch, probe, tmp_path):
+    trials, kind, seed = 800, "6x6", 7
+    ck = tmp_path / "learner.npz"
+    out = tmp_path / "rewards.npz"
+    learner_args = dict(seed=seed, checkpoint_path=str(ck), checkpoint_every=25)
+    launch("reward", kind)
+    learner = launch("learner", kind, **learner_args)
+    tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
+                max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
+    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 300, 60,
+                     "trial 300")
+    learner.proc.send_signal(signal.SIGKILL)
+    learner.proc.wait(10)
+    probe.spin_for(0.1)
+    seen_at_kill = int(probe.get("target_publisher", "trial"))
+    saved = tmp_path / "at_kill.npz"
+    shutil.copy(ck, saved)  # the last checkpoint before the kill (written atomically)
+    at_kill = Network.load(saved).trials
+    assert 250 <= at_kill <= 400 and at_kill % 25 == 0
+    resumed = launch("learner", kind, **learner_args)
+    assert tp.wait(120) == 0, tp.text()
+    assert "resumed from" in resumed.text()
+    rewards = np.load(out)["rewards"]
+    assert np.all(np.isfinite(rewards)) and rewards.size == trials  # every trial rewarded
+    # Trials at_kill..K-1 were learned by the killed learner after its last checkpoint; from
+    # K, the first trial the resumed learner answered, the run must equal an uninterrupted run
+    # of the checkpointed network fed trials K.. (and no other K may fit).
+    data = prepare_run(kind, trials, seed, 0).dataset
+    fits = [k for k in range(at_kill, seen_at_kill + 40)
+            if np.array_equal(continue_offline(saved, data, k, trials), rewards[k:])]
+    assert len(fits) == 1, fits
+    first = fits[0]
+    assert seen_at_kill - 2 <= first <= seen_at_kill + 30, (first, seen_at_kill)
+    # no double update: the resumed learner learned each remaining trial once
+    probe.spin_until(lambda: probe.get("learner", "trial") == str(at_kill + trials - first), 20,
+                     "the resumed learner's count")
