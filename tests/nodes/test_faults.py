@@ -43,7 +43,7 @@ def test_learner_killed_and_resumed_from_its_checkpoint(launch, probe, tmp_path)
     saved = tmp_path / "at_kill.npz"
     shutil.copy(ck, saved)  # the last checkpoint before the kill (written atomically)
     at_kill = Network.load(saved).trials
-    assert 250 <= at_kill <= 400 and at_kill % 25 == 0
+    assert 250 <= at_kill <= trials - 150 and at_kill % 25 == 0  # killed mid-run
     resumed = launch("learner", kind, **learner_args)
     assert tp.wait(120) == 0, tp.text()
     assert "resumed from" in resumed.text()
