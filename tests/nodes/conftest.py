@@ -22,13 +22,15 @@ CONFIG = REPO / "config"
 
 
 class NodeProcess:
-    def __init__(self, node: str, log_dir: Path, kind: str = "6x6", **params):
+    def __init__(self, node: str, log_dir: Path, kind: str = "6x6", remap=None, **params):
         self.name = node
         self.log = log_dir / f"{node}-{time.monotonic_ns()}.log"
         cmd = [sys.executable, "-m", f"ssrl_ros.nodes.{node}", "--ros-args", "--params-file",
                str(CONFIG / f"{kind}.yaml")]
         for k, v in params.items():
             cmd += ["-p", f"{k}:={v}"]
+        for k, v in (remap or {}).items():
+            cmd += ["-r", f"{k}:={v}"]
         env = dict(os.environ, PYTHONUNBUFFERED="1",
                    PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
         self.proc = subprocess.Popen(cmd, stdout=open(self.log, "wb"), stderr=subprocess.STDOUT,
@@ -58,8 +60,8 @@ class NodeProcess:
 def launch(tmp_path):
     procs: list[NodeProcess] = []
 
-    def start(node: str, kind: str = "6x6", **params) -> NodeProcess:
-        p = NodeProcess(node, tmp_path, kind, **params)
+    def start(node: str, kind: str = "6x6", remap=None, **params) -> NodeProcess:
+        p = NodeProcess(node, tmp_path, kind, remap, **params)
         procs.append(p)
         return p
 

@@ -61,3 +61,43 @@ def test_learner_killed_and_resumed_from_its_checkpoint(launch, probe, tmp_path)
     # no double update: the resumed learner learned each remaining trial once
     probe.spin_until(lambda: probe.get("learner", "trial") == str(at_kill + trials - first), 20,
                      "the resumed learner's count")
+
+
+def test_lossy_middleware_every_trial_learned_once(launch, probe, tmp_path):
+    """5 % each of drops, duplicates, delays and reorderings on every protocol topic."""
+    import os
+    import subprocess
+    import sys
+
+    from ssrl_ros.core.engine import simulate
+
+    from .conftest import REPO
+
+    trials, kind, seed = 2000, "6x6", 2
+    out = tmp_path / "rewards.npz"
+    relay_log = tmp_path / "relay.log"
+    relay = subprocess.Popen(
+        [sys.executable, str(REPO / "tests/nodes/lossy_relay.py"), "0.05", "1",
+         "target:geometry_msgs/msg/PoseStamped", "target_joints:sensor_msgs/msg/JointState",
+         "action:sensor_msgs/msg/JointState", "reward:sensor_msgs/msg/JointState"],
+        stdout=open(relay_log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ))
+    try:
+        # every publisher writes to raw/<topic>; the relay forwards to <topic>
+        launch("reward", kind, remap={"reward": "raw/reward"}, diagnostics_period_s=0.2)
+        launch("learner", kind, remap={"action": "raw/action"}, seed=seed,
+               diagnostics_period_s=0.2)
+        tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
+                    reward_timeout_s=0.05,
+                    remap={"target": "raw/target", "target_joints": "raw/target_joints"})
+        assert tp.wait(300) == 0, tp.text()
+    finally:
+        relay.send_signal(signal.SIGINT)
+        relay.wait(10)
+    counts = relay_log.read_text()
+    rewards = np.load(out)["rewards"]
+    assert np.all(np.isfinite(rewards))
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
+    assert int(probe.get("learner", "dropped_abandoned_action", 0)) == 0
+    np.testing.assert_array_equal(rewards, simulate(prepare_run(kind, trials, seed, 0),
+                                                    "SSin").rewards)
+    assert "'dropped': 0" not in counts and "'duplicated': 0" not in counts, counts

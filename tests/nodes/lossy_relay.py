@@ -1,0 +1,80 @@
+"""Test helper: a relay that forwards raw/<topic> -> <topic> and, for a given fraction of the
+messages each, drops, duplicates, delays (5-30 ms) or reorders them (holds one until the
+next on that topic passes it, at most 30 ms).
+
+    python lossy_relay.py FRACTION SEED topic:pkg/msg/Type ...
+"""
+
+import importlib
+import random
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def main() -> int:
+    fraction, seed = float(sys.argv[1]), int(sys.argv[2])
+    rng = random.Random(seed)
+    rclpy.init()
+    node = rclpy.create_node("lossy_relay")
+    counts = {"forwarded": 0, "dropped": 0, "duplicated": 0, "delayed": 0, "reordered": 0}
+    delayed: list[tuple[float, object, bytes]] = []
+    held: dict[str, tuple[float, bytes]] = {}
+    pubs = {}
+
+    def forward(topic: str, data: bytes) -> None:
+        u = rng.random()
+        if u < fraction:
+            counts["dropped"] += 1
+            return
+        if u < 2 * fraction:
+            counts["duplicated"] += 1
+            pubs[topic].publish(data)
+        elif u < 3 * fraction:
+            counts["delayed"] += 1
+            delayed.append((time.monotonic() + rng.uniform(0.005, 0.03), pubs[topic], data))
+            return
+        elif u < 4 * fraction and topic not in held:
+            counts["reordered"] += 1
+            held[topic] = (time.monotonic(), data)
+            return
+        pubs[topic].publish(data)
+        counts["forwarded"] += 1
+        if topic in held:  # the held one goes out after a newer message
+            pubs[topic].publish(held.pop(topic)[1])
+
+    for spec in sys.argv[3:]:
+        topic, type_name = spec.split(":")
+        pkg, _, name = type_name.split("/")
+        cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
+        pubs[topic] = node.create_publisher(cls, topic, QOS)
+        node.create_subscription(cls, f"raw/{topic}", lambda d, t=topic: forward(t, d), QOS,
+                                 raw=True)
+
+    def tick() -> None:
+        now = time.monotonic()
+        for item in [d for d in delayed if d[0] <= now]:
+            delayed.remove(item)
+            item[1].publish(item[2])
+        for topic, (since, data) in list(held.items()):
+            if now - since > 0.03:
+                pubs[topic].publish(held.pop(topic)[1])
+
+    node.create_timer(0.005, tick)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        ex.spin()
+    except KeyboardInterrupt:
+        pass
+    print("relay", counts, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
