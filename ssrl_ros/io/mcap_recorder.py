@@ -79,6 +79,16 @@ class McapRecorder:
             finally:
                 self._file.close()
 
+    def abort(self) -> None:
+        """Stop after a write error: close the file as it is (readable up to its last whole
+        chunk), without a summary; errors while closing are ignored."""
+        self._writer = None
+        if self._file is not None:
+            try:
+                self._file.close()
+            except OSError:
+                pass
+
     def __enter__(self) -> "McapRecorder":
         return self.start()
 

@@ -123,6 +123,7 @@ class Recorder(Node):
 
     def _fail(self, exc: OSError) -> None:
         self.failed = True
+        self.rec.abort()
         self.get_logger().error(f"recording stopped: cannot write {self.output} "
                                 f"({exc.strerror or exc}); {self.rec.messages} messages before "
                                 "the error are readable")

@@ -101,3 +101,49 @@ def test_lossy_middleware_every_trial_learned_once(launch, probe, tmp_path):
     np.testing.assert_array_equal(rewards, simulate(prepare_run(kind, trials, seed, 0),
                                                     "SSin").rewards)
     assert "'dropped': 0" not in counts and "'duplicated': 0" not in counts, counts
+
+
+def test_recorder_on_a_full_disk(launch, probe, tmp_path):
+    """A 128 KiB tmpfs fills up: one clear error, a readable file, the node and run go on."""
+    import subprocess
+    import time
+    import warnings
+
+    import pytest
+    from sensor_msgs.msg import JointState
+
+    from ssrl_ros.io.recording import TruncatedRecording, read_messages
+    from ssrl_ros.nodes.common import QOS
+
+    disk = tmp_path / "small"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=128k", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        path = disk / "run.mcap"
+        rec = launch("recorder", topics="[reward]", output=str(path), flush_period_s=0.1)
+        pub = probe.node.create_publisher(JointState, "reward", QOS)
+        probe.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the recorder")
+        rng = np.random.default_rng(0)
+        for i in range(400):  # ~3 MB of incompressible data into 128 KiB
+            m = JointState(name=["reward"], position=rng.uniform(size=1000).tolist())
+            m.header.stamp.sec = i
+            pub.publish(m)
+            if i < 5 or i % 20 == 0:  # a few chunks land before the flood
+                time.sleep(0.15 if i < 5 else 0.02)
+        probe.spin_for(1.5)
+        text = rec.text()
+        assert text.count("recording stopped: cannot write") == 1, text
+        assert "No space left on device" in text
+        assert rec.proc.poll() is None  # still running: the run is not affected
+        assert rec.stop() == 0
+        assert "Traceback" not in rec.text()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TruncatedRecording)
+            got = list(read_messages(path))
+        assert len(got) >= 1 and [m.header.stamp.sec for _, _, m in got] == list(
+            range(len(got)))
+        assert caught  # and it says that the file is incomplete
+    finally:
+        subprocess.run(["umount", "-l", str(disk)])
