@@ -147,3 +147,28 @@ def test_recorder_on_a_full_disk(launch, probe, tmp_path):
         assert caught  # and it says that the file is incomplete
     finally:
         subprocess.run(["umount", "-l", str(disk)])
+
+
+def test_reward_node_killed_and_restarted(launch, probe, tmp_path):
+    """The target publisher's re-send covers the gap; every trial is learned exactly once, so
+    the run equals the batch engine's."""
+    from ssrl_ros.core.engine import simulate
+
+    trials, kind, seed = 700, "3x3", 5
+    out = tmp_path / "rewards.npz"
+    reward = launch("reward", kind)
+    launch("learner", kind, seed=seed, diagnostics_period_s=0.2)
+    tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
+                max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
+    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
+                     "trial 250")
+    reward.proc.send_signal(signal.SIGKILL)
+    reward.proc.wait(10)
+    probe.spin_for(0.5)
+    launch("reward", kind)
+    assert tp.wait(120) == 0, tp.text()
+    rewards = np.load(out)["rewards"]
+    assert int(np.load(out)["resends"]) >= 1
+    np.testing.assert_array_equal(rewards, simulate(prepare_run(kind, trials, seed, 0),
+                                                    "SSin").rewards)
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
