@@ -202,7 +202,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         executor.add_node(node)
         done = getattr(node, "done", None)
         if done is not None:
-            executor.spin_until_future_complete(done)
+            # Not spin_until_future_complete: rclpy's single-threaded executor adds a done
+            # callback to the future on every iteration there, so memory grows per message
+            # (found by benchmarks/soak.py: ~0.4 kB per trial).
+            while rclpy.ok() and not done.done():
+                executor.spin_once(timeout_sec=0.5)
             code = int(done.result() or 0) if done.done() else 0
         else:
             executor.spin()
