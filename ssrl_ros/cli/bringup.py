@@ -23,18 +23,14 @@ from typing import Sequence
 
 import numpy as np
 
+from . import OneLineParser
 from .progress import ProgressBar
 
 NODES = ("target_publisher", "learner", "reward")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="bringup", description="Run the ssrl_ros graph (three node processes).")
+    p = OneLineParser(prog="bringup", description="Run the ssrl_ros graph (three node processes).")
     p.add_argument("--kind", default="6x6", help="data-set kind (default 6x6)")
     p.add_argument("--rule", default=None, help="learner rule (default: the params file's)")
     p.add_argument("--trials", type=int, default=None, help="trials (default: params file)")

@@ -20,14 +20,10 @@ import numpy as np
 
 from .. import __version__
 from ..errors import OutputExistsError, ParameterError, SsrlError, UsageError
+from . import OneLineParser
 from .progress import ProgressBar
 
 PROG = "ssrl"
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
-        self.exit(2, f"{self.prog}: error: {message}\n")
 
 
 def _csv_list(text: str) -> list[str]:
@@ -240,10 +236,10 @@ def cmd_scaling(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Stochastic-synapse RL (Shah & Hougen 2020): data sets, "
+    p = OneLineParser(prog=PROG, description="Stochastic-synapse RL (Shah & Hougen 2020): data sets, "
                                        "the paper's experiment and its report.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     d = sub.add_parser("dataset", help="export one run's data set (CSV or NPZ by suffix)")
     d.add_argument("--kind", required=True, help="3x3, 6x3, 6x6, 21x3, 30x3 or 24x6")

@@ -10,12 +10,13 @@ reward_timeout_s); --rate HZ publishes open loop at that rate. Runs as a node na
 
 from __future__ import annotations
 
-import argparse
 import sys
 import warnings
 from typing import Sequence
 
 import numpy as np
+
+from . import OneLineParser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -24,7 +25,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "--ros-args" in argv:
         i = argv.index("--ros-args")
         argv, ros_args = argv[:i], argv[i:]
-    p = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
+    p = OneLineParser(prog="replay", description=__doc__.split("\n\n")[0])
     p.add_argument("file", help="an ssrl_ros recording (.mcap)")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="wait for each reward (default)")

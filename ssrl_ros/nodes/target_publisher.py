@@ -115,7 +115,7 @@ class TargetPublisher(Node):
                 and self.count_publishers(TOPIC_REWARD) > 0)
 
     def _send(self, resend: bool) -> None:
-        k = min(self.k, self.trials - 1)
+        k = self.k
         now = time.monotonic()
         if not resend:
             key = self.get_clock().now().nanoseconds

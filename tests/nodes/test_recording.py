@@ -90,30 +90,29 @@ def test_schemas_and_channel_metadata_are_rosbag2s(recorded):
         by_topic["/reward"].metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
 
 
+def replay(path, out, *mode):
+    """Run the replay executable to completion; the per-trial rewards it collected."""
+    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.replay", str(path), *mode,
+                           "--ros-args", "-p", f"rewards_out:={out}"],
+                          env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True,
+                          text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    return np.load(out)["rewards"]
+
+
 def test_replay_reproduces_the_recorded_rewards(recorded, launch, tmp_path):
     path, rewards = recorded
     launch("reward", "21x3")
     launch("learner", "21x3", rule="RSin", seed=4)
-    out = tmp_path / "replayed.npz"
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.replay", str(path), "--lockstep",
-                           "--ros-args", "-p", f"rewards_out:={out}"], env=env,
-                          capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr + proc.stdout
-    np.testing.assert_array_equal(np.load(out)["rewards"], rewards)
+    replayed = replay(path, tmp_path / "replayed.npz", "--lockstep")
+    np.testing.assert_array_equal(replayed, rewards)
 
 
 def test_replay_with_another_rule_trains_on_the_same_targets(recorded, launch, tmp_path):
     path, rewards = recorded
     launch("reward", "21x3")
     launch("learner", "21x3", rule="SSin", seed=4)
-    out = tmp_path / "other.npz"
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.replay", str(path), "--ros-args",
-                           "-p", f"rewards_out:={out}"], env=env, capture_output=True,
-                          text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr
-    other = np.load(out)["rewards"]
+    other = replay(path, tmp_path / "other.npz")
     # the same stream as the batch engine's run 4/0 under SSin
     np.testing.assert_array_equal(other, simulate(prepare_run("21x3", TRIALS, 4, 0),
                                                   "SSin").rewards)
