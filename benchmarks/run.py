@@ -25,7 +25,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
 
-from ssrl_ros.core.engine import ExperimentConfig, prepare_run, run_experiment, simulate  # noqa
+from ssrl_ros.core.engine import ExperimentConfig, prepare_run, run_experiment, simulate_many  # noqa
 from ssrl_ros.core.network import Network, layer_sizes  # noqa: E402
 from ssrl_ros.core.datasets import get_kind  # noqa: E402
 from ssrl_ros.core.reference import run_reference  # noqa: E402
@@ -89,14 +89,15 @@ def engine_full(runs: int, trials: int) -> tuple[float, float]:
 
 
 def engine_vs_reference(trials: int = 1000) -> tuple[float, float, float]:
-    """(engine s, reference s, useful flops) on the same slice: 6x6 and 30x3, 8 rules, 2 runs."""
+    """(engine s, reference s, useful flops) on the same slice: 6x6 and 30x3, 8 rules, 2 runs,
+    data prepared beforehand (the engine runs the 8 rules as lanes, as `ssrl experiment` does)."""
     t_engine = t_ref = flops = 0.0
     robot = puma560()
     for kind in ("6x6", "30x3"):
         for run in range(2):
             inputs = prepare_run(kind, trials, 0, run)
-            simulate(inputs, "SSin")
-            t_engine += _time(lambda: [simulate(inputs, r) for r in RULE_NAMES])
+            simulate_many(inputs, RULE_NAMES)
+            t_engine += _time(lambda: simulate_many(inputs, RULE_NAMES))
             d, p, B = inputs.dataset, inputs.params, len(RULE_NAMES)
             J = d.kind.n_joints
 

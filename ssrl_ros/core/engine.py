@@ -1,13 +1,16 @@
 """The batch engine: many networks (kinds x rules x runs) through the paper's protocol.
 
-Each network runs the compiled trial loop `run_trials` (the same `forward`/`update` kernels as
-the single `Network`), so a batch result equals, trial for trial and bit for bit, B separate
-single networks with the same seeds. Networks run concurrently on a thread pool (the kernels
-release the GIL); all rules of run i share its data set, initial parameters and noise (SPEC §2).
+All rules of run i share its data set, initial parameters and noise (SPEC §2), so they run
+together as the lanes of one compiled trial loop (`trial_loop`, built on the same
+`forward`/`update` source as the single `Network`): a batch result equals, trial for trial and
+bit for bit, separate single networks with the same seeds. The noise is drawn in chunks that
+every lane consumes while they are in cache; runs go concurrently on a thread pool (the kernels
+release the GIL).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 from collections import deque
@@ -20,41 +23,78 @@ import numpy as np
 from ..errors import ParameterError
 from .datasets import Dataset, PhaseLayout, generate_dataset, get_kind, get_layout
 from .jit import kernel
-from .network import Parameters, forward, init_parameters, layer_sizes, update
+from .network import Parameters, init_parameters, lane_kernels, layer_sizes, rule_lanes
 from .robot import puma560
 from .rules import HyperParameters, RULE_NAMES, expected_reward_next, parse_rule
 from .seeding import generator, run_seeds
 from .task import from_unit, reward_eq12, to_unit
 
 
-@kernel
-def run_trials(X, T, Z, V, W, S, r_hat, start, stop, lam, eta_w, eta_sigma, eta_hidden,
-               discount, c_sigma, basis, sigma_input, weight_input, lower, upper, rewards):
-    """Trials [start, stop) of one network, in place on V, W, S; returns the final r_hat.
+def _compile_trial_loop(n_lanes: int):
+    """`run_trials` for exactly n_lanes lanes (a compile-time constant, see `lane_kernels`)."""
+    forward, update = lane_kernels(n_lanes)
 
-    Per trial: act (eqs. 1-3), the reward of the action as radians in scaled joint space
-    (eq. 12), learn with a = r - r_hat, then r_hat <- d r + (1 - d) r_hat."""
-    n_hidden = V.shape[1]
-    n_k = W.shape[0]
-    n_out = W.shape[1]
-    u = np.empty(n_hidden)
-    y = np.empty(n_k)
-    eps = np.empty((n_k, n_out))
-    o = np.empty(n_out)
-    q = np.empty(n_out)
-    s = np.empty(n_out)
-    e = np.empty(n_out)
-    delta = np.empty(n_hidden)
-    for trial in range(start, stop):
-        forward(X[trial], V, W, S, Z[trial], lam, u, y, eps, o)
-        from_unit(o, lower, upper, q)
-        to_unit(q, lower, upper, s)
-        r = reward_eq12(T[trial], s)
-        update(X[trial], V, W, S, Z[trial], eps, y, r - r_hat, lam, eta_w, eta_sigma,
-               eta_hidden, c_sigma, basis, sigma_input, weight_input, e, delta)
-        r_hat = expected_reward_next(r_hat, r, discount)
-        rewards[trial] = r
-    return r_hat
+    @kernel
+    def run_trials(X, T, Z, z_first, V, W, S, r_hat, start, stop, lam, eta_w, eta_sigma,
+                   eta_hidden, discount, c_sigma, basis, sigma_input, weight_input, lower, upper,
+                   rewards):
+        """Trials [start, stop) of B lanes (networks on the same run, see network.lane_kernels),
+        in place on V, W, S (last axis = lane) and r_hat (B,); lane b's reward of trial t goes
+        to rewards[b, t]. Z holds the noise of trials z_first, z_first + 1, ... (the whole run
+        or one chunk of it).
+
+        Per trial: act (eqs. 1-3), the reward of the action as radians in scaled joint space
+        (eq. 12), learn with a = r - r_hat, then r_hat <- d r + (1 - d) r_hat."""
+        n_hidden = V.shape[1]
+        n_k, n_out = W.shape[0], W.shape[1]
+        u = np.empty((n_hidden, n_lanes))
+        y = np.empty((n_k, n_lanes))
+        eps = np.empty((n_k, n_out, n_lanes))
+        o = np.empty((n_out, n_lanes))
+        e = np.empty((n_out, n_lanes))
+        delta = np.empty((n_hidden, n_lanes))
+        a = np.empty(n_lanes)
+        r = np.empty(n_lanes)
+        ob = np.empty(n_out)
+        q = np.empty(n_out)
+        s = np.empty(n_out)
+        for trial in range(start, stop):
+            z = Z[trial - z_first]
+            forward(X[trial], V, W, S, z, lam, u, y, eps, o)
+            for b in range(n_lanes):
+                for j in range(n_out):
+                    ob[j] = o[j, b]
+                from_unit(ob, lower, upper, q)
+                to_unit(q, lower, upper, s)
+                r[b] = reward_eq12(T[trial], s)
+                a[b] = r[b] - r_hat[b]
+            update(X[trial], V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma,
+                   basis, sigma_input, weight_input, e, delta)
+            for b in range(n_lanes):
+                r_hat[b] = expected_reward_next(r_hat[b], r[b], discount)
+                rewards[b, trial] = r[b]
+
+    return run_trials
+
+
+@functools.lru_cache(maxsize=None)
+def trial_loop(n_lanes: int):
+    """The compiled trial loop `run_trials` for `n_lanes` lanes:
+    run_trials(X, T, Z, z_first, V, W, S, r_hat, start, stop, lam, eta_w, eta_sigma,
+               eta_hidden, discount, c_sigma, basis, sigma_input, weight_input, lower, upper,
+               rewards)"""
+    return _compile_trial_loop(int(n_lanes))
+
+
+def lanes_of(params: Parameters, n_lanes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n_lanes copies of the same initial V, W, Sigma, lane axis last."""
+    return tuple(np.repeat(a[..., None], n_lanes, axis=-1) for a in (params.V, params.W,
+                                                                      params.S))
+
+
+def lane(arrays, b: int) -> Parameters:
+    """Lane b of lane-stacked V, W, Sigma, as one network's parameters."""
+    return Parameters(*(np.ascontiguousarray(a[..., b]) for a in arrays))
 
 
 @dataclass
@@ -92,23 +132,81 @@ def simulate(inputs: RunInputs, rule: str, hyper: HyperParameters | None = None,
     hyper = hyper or HyperParameters()
     ds = inputs.dataset
     trials = ds.trials
-    robot = puma560()
-    lower = np.ascontiguousarray(robot.lower[: ds.kind.n_joints])
-    upper = np.ascontiguousarray(robot.upper[: ds.kind.n_joints])
-    p = inputs.params.copy()
-    rewards = np.empty(trials)
+    lower, upper = _joint_range(ds.kind.n_joints)
+    V, W, S = lanes_of(inputs.params, 1)
+    rewards = np.empty((1, trials))
     plan = [(0, rule, hyper)] + [(int(t), r, h or hyper) for t, r, h in sorted(switches)]
-    r_hat = 0.0
+    r_hat = np.zeros(1)
     for idx, (start, rule_name, hp) in enumerate(plan):
         stop = plan[idx + 1][0] if idx + 1 < len(plan) else trials
         if not 0 <= start <= stop <= trials:
             raise ParameterError(f"rule switch at trial {start} is outside 0..{trials}")
-        spec = parse_rule(rule_name)
-        r_hat = run_trials(ds.inputs, ds.targets, inputs.noise, p.V, p.W, p.S, r_hat, start,
-                           stop, hp.lam, hp.eta_w, hp.eta_sigma, hp.eta_hidden, hp.discount,
-                           hp.c_sigma, spec.basis, spec.sigma_input, spec.weight_input, lower,
-                           upper, rewards)
-    return Trajectory(rewards, p, float(r_hat))
+        trial_loop(1)(ds.inputs, ds.targets, inputs.noise, 0, V, W, S, r_hat, start, stop,
+                      hp.lam, hp.eta_w, hp.eta_sigma, hp.eta_hidden, hp.discount, hp.c_sigma,
+                      *rule_lanes([rule_name]), lower, upper, rewards)
+    return Trajectory(rewards[0], lane((V, W, S), 0), float(r_hat[0]))
+
+
+def simulate_many(inputs: RunInputs, rules: Sequence[str],
+                  hyper: HyperParameters | None = None) -> np.ndarray:
+    """Rewards (len(rules), T): every rule on one run, as the lanes of one trial loop; row i
+    equals `simulate(inputs, rules[i], hyper).rewards` bit for bit."""
+    hyper = hyper or HyperParameters()
+    ds = inputs.dataset
+    lower, upper = _joint_range(ds.kind.n_joints)
+    V, W, S = lanes_of(inputs.params, len(rules))
+    rewards = np.empty((len(rules), ds.trials))
+    trial_loop(len(rules))(ds.inputs, ds.targets, inputs.noise, 0, V, W, S,
+                           np.zeros(len(rules)), 0, ds.trials, hyper.lam, hyper.eta_w,
+                           hyper.eta_sigma, hyper.eta_hidden, hyper.discount, hyper.c_sigma,
+                           *rule_lanes(rules), lower, upper, rewards)
+    return rewards
+
+
+def _joint_range(n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    robot = puma560()
+    return (np.ascontiguousarray(robot.lower[:n_joints]),
+            np.ascontiguousarray(robot.upper[:n_joints]))
+
+
+NOISE_CHUNK = 512  # trials of noise drawn at a time: <= 640 KB for 24x6, so it stays in L2
+
+
+def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequence[str],
+                   hyper: HyperParameters, out: np.ndarray, layout: PhaseLayout | None = None,
+                   hidden_units: int | None = None, chunk: int = NOISE_CHUNK,
+                   buffers: dict | None = None,
+                   progress: Callable[[str, int], None] | None = None) -> None:
+    """Every rule of `rules` on run `run`, rewards into out (len(rules), trials).
+
+    Equal to `simulate(prepare_run(...), rule)` for each rule, bit for bit: the rules run as
+    the lanes of one kernel call (they share x and z, SPEC §2), and the noise is drawn `chunk`
+    trials at a time into a reused buffer (the draws are sequential, so the values are those
+    of one (T, K, J) draw)."""
+    kind = get_kind(kind_name)
+    seeds = run_seeds(seed, run)
+    ds = generate_dataset(kind, trials, generator(seeds.data), layout)
+    params = init_parameters(generator(seeds.init), kind.n_inputs, kind.n_joints, hidden_units)
+    noise = generator(seeds.noise)
+    lower, upper = _joint_range(kind.n_joints)
+    shape = (int(chunk), *params.W.shape)
+    buffers = {} if buffers is None else buffers
+    if buffers.get("noise") is None or buffers["noise"].shape != shape:
+        buffers["noise"] = np.empty(shape)
+    z = buffers["noise"]
+    codes = rule_lanes(rules)  # also validates the names
+    V, W, S = lanes_of(params, len(rules))
+    r_hat = np.zeros(len(rules))
+    run_trials = trial_loop(len(rules))
+    for start in range(0, ds.trials, int(chunk)):
+        stop = min(start + int(chunk), ds.trials)
+        noise.standard_normal(out=z[: stop - start])
+        run_trials(ds.inputs, ds.targets, z, start, V, W, S, r_hat, start, stop, hyper.lam,
+                   hyper.eta_w, hyper.eta_sigma, hyper.eta_hidden, hyper.discount,
+                   hyper.c_sigma, *codes, lower, upper, out)
+        if progress is not None:
+            for rule in rules:
+                progress(rule, stop - start)
 
 
 @dataclass
@@ -179,13 +277,16 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
     results: dict[str, np.ndarray] = {}
     lock = threading.Lock()
 
+    local = threading.local()  # one noise buffer per worker thread, reused across runs
+
     def job(kind: str, out: np.ndarray, run: int) -> None:
-        inputs = prepare_run(kind, cfg.trials, cfg.seed, run, cfg.layout, cfg.hidden_units)
-        for i, rule in enumerate(cfg.rules):
-            out[i, run] = simulate(inputs, rule, cfg.hyper).rewards
+        def report(rule: str, n: int) -> None:
             if progress is not None:
                 with lock:
-                    progress(kind, rule, cfg.trials)
+                    progress(kind, rule, n)
+
+        simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, out[:, run],
+                       cfg.layout, cfg.hidden_units, buffers=local.__dict__, progress=report)
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         inflight: deque[Future] = deque()

@@ -8,6 +8,7 @@ them once per message.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,79 +24,125 @@ from .seeding import generator, run_seeds
 STATE_FORMAT = "ssrl_ros.network/1"
 
 
-@kernel
-def forward(x, V, W, S, z, lam, u, y, eps, o):
-    """One stochastic pass. Hidden: u_h = (1/I) sum_i x~_i V_ih, y_h = f(u_h); output: the noise
-    eps_kj = sigma_kj z_kj (eq. 1, mu = 0), net_j = (1/K) sum_k y~_k (w_kj + eps_kj) (eq. 2),
-    o_j = f(net_j) (eq. 3). Fills u, y (= y~, length K), eps and o."""
-    n_in = V.shape[0]
-    n_hidden = V.shape[1]
-    n_k = W.shape[0]
-    n_out = W.shape[1]
-    for h in range(n_hidden):
-        u[h] = 0.0
-    for i in range(n_in - 1):
-        xi = x[i]
-        if xi != 0.0:  # binary inputs are mostly 0; skipping them changes no bit of u
-            for h in range(n_hidden):
-                u[h] += xi * V[i, h]
-    for h in range(n_hidden):
-        u[h] += V[n_in - 1, h]  # bias input x~_I = 1
-        y[h] = logistic(u[h] / n_in, lam)
-    y[n_hidden] = 1.0  # bias input of the output layer
-    for j in range(n_out):
-        o[j] = 0.0
-    for k in range(n_k):
-        yk = y[k]
+def _compile_lane_kernels(n_lanes: int):
+    """`forward` and `update` for exactly `n_lanes` networks ("lanes") that share the input x and
+    the noise z. The lane count is a compile-time constant, so the lane loops unroll and
+    vectorise; with 1 lane the code is the plain single-network kernel.
+
+    The last axis of every state array is the lane b: V (I, H, B), W and S (K, J, B), scratch
+    u (H, B), y (K, B, = y~), eps (K, J, B), o (J, B), e (J, B), delta (H, B). Each lane does
+    exactly what a single network would, the same operations in the same order, so lane b of
+    the batch engine equals the learner node's network bit for bit."""
+
+    @kernel
+    def forward(x, V, W, S, z, lam, u, y, eps, o):
+        """One stochastic pass. Hidden: u_h = (1/I) sum_i x~_i V_ih, y_h = f(u_h); output: the
+        noise eps_kj = sigma_kj z_kj (eq. 1, mu = 0), net_j = (1/K) sum_k y~_k (w_kj + eps_kj)
+        (eq. 2), o_j = f(net_j) (eq. 3)."""
+        n_in, n_hidden = V.shape[0], V.shape[1]
+        n_k, n_out = W.shape[0], W.shape[1]
+        # (h, b) run as one contiguous index m: long loops the compiler vectorises
+        n_hb = n_hidden * n_lanes
+        V_rows = V.reshape(n_in, n_hb)
+        u_flat = u.reshape(n_hb)
+        y_flat = y.reshape(n_k * n_lanes)
+        for m in range(n_hb):
+            u_flat[m] = 0.0
+        for i in range(n_in - 1):
+            xi = x[i]
+            if xi != 0.0:  # binary inputs are mostly 0; skipping them changes no bit of u
+                for m in range(n_hb):
+                    u_flat[m] += xi * V_rows[i, m]
+        for m in range(n_hb):
+            u_flat[m] += V_rows[n_in - 1, m]  # bias input x~_I = 1
+        for m in range(n_hb):
+            y_flat[m] = logistic(u_flat[m] / n_in, lam)
+        for b in range(n_lanes):
+            y[n_hidden, b] = 1.0  # bias input of the output layer
         for j in range(n_out):
-            e = S[k, j] * z[k, j]
-            eps[k, j] = e
-            o[j] += yk * (W[k, j] + e)
-    for j in range(n_out):
-        o[j] = logistic(o[j] / n_k, lam)
+            for b in range(n_lanes):
+                o[j, b] = 0.0
+        for k in range(n_k):
+            for j in range(n_out):
+                zkj = z[k, j]
+                for b in range(n_lanes):
+                    e = S[k, j, b] * zkj
+                    eps[k, j, b] = e
+                    o[j, b] += y[k, b] * (W[k, j, b] + e)
+        for j in range(n_out):
+            for b in range(n_lanes):
+                o[j, b] = logistic(o[j, b] / n_k, lam)
+
+    @kernel
+    def update(x, V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma, basis,
+               sigma_input, weight_input, e, delta):
+        """One trial's learning; lane b has the advantage a[b] = r - r_hat and its own rule
+        (basis[b], sigma_input[b], weight_input[b]). Every delta is computed from the values
+        before this update (the hidden error uses the old W).
+
+        Output layer: w += eta_w delta_w (eqs. 4/5, 6); sigma by eqs. 7-11.
+        Hidden layer (SPEC §2): e_j = a (1/K) sum_k y~_k eps_kj; delta_h = lambda y_h (1 - y_h)
+        (1/K) sum_j w_hj e_j; V_ih += eta_h (1/I) x~_i delta_h."""
+        n_in, n_hidden = V.shape[0], V.shape[1]
+        n_k, n_out = W.shape[0], W.shape[1]
+        for j in range(n_out):
+            for b in range(n_lanes):
+                e[j, b] = 0.0
+        for k in range(n_k):
+            for j in range(n_out):
+                for b in range(n_lanes):
+                    e[j, b] += y[k, b] * eps[k, j, b]
+        for j in range(n_out):
+            for b in range(n_lanes):
+                e[j, b] = a[b] * e[j, b] / n_k
+        for h in range(n_hidden):
+            for b in range(n_lanes):
+                delta[h, b] = 0.0
+            for j in range(n_out):
+                for b in range(n_lanes):
+                    delta[h, b] += W[h, j, b] * e[j, b]
+            for b in range(n_lanes):
+                delta[h, b] = lam * y[h, b] * (1.0 - y[h, b]) * delta[h, b] / n_k
+        n_hb = n_hidden * n_lanes
+        V_rows = V.reshape(n_in, n_hb)
+        delta_flat = delta.reshape(n_hb)
+        for i in range(n_in - 1):
+            xi = x[i]
+            if xi != 0.0:
+                c = eta_hidden * xi / n_in
+                for m in range(n_hb):
+                    V_rows[i, m] += c * delta_flat[m]
+        c = eta_hidden / n_in
+        for m in range(n_hb):
+            V_rows[n_in - 1, m] += c * delta_flat[m]
+        for k in range(n_k):
+            for j in range(n_out):
+                zkj = z[k, j]
+                for b in range(n_lanes):
+                    yk = y[k, b]
+                    d_w = weight_delta(a[b], yk, eps[k, j, b], weight_input[b])
+                    d_sigma = sigma_delta(S[k, j, b], zkj, yk, basis[b], sigma_input[b],
+                                          c_sigma)
+                    W[k, j, b] += eta_w * d_w
+                    S[k, j, b] = sigma_next(S[k, j, b], eta_sigma, a[b], d_sigma)
+
+    return forward, update
 
 
-@kernel
-def update(x, V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma, basis,
-           sigma_input, weight_input, e, delta):
-    """Apply one trial's learning with advantage a = r - r_hat; every delta is computed from the
-    values before this update (the hidden error uses the old W).
+@functools.lru_cache(maxsize=None)
+def lane_kernels(n_lanes: int):
+    """(forward, update) compiled for `n_lanes` lanes (see `_compile_lane_kernels`)."""
+    if int(n_lanes) < 1:
+        raise ParameterError(f"a kernel needs >= 1 lane, got {n_lanes}")
+    return _compile_lane_kernels(int(n_lanes))
 
-    Output layer: w += eta_w delta_w (eqs. 4/5, 6); sigma by eqs. 7-11.
-    Hidden layer (SPEC §2): e_j = a (1/K) sum_k y~_k eps_kj; delta_h = lambda y_h (1 - y_h)
-    (1/K) sum_j w_hj e_j; V_ih += eta_h (1/I) x~_i delta_h."""
-    n_in = V.shape[0]
-    n_hidden = V.shape[1]
-    n_k = W.shape[0]
-    n_out = W.shape[1]
-    for j in range(n_out):
-        e[j] = 0.0
-    for k in range(n_k):
-        for j in range(n_out):
-            e[j] += y[k] * eps[k, j]
-    for j in range(n_out):
-        e[j] = a * e[j] / n_k
-    for h in range(n_hidden):
-        s = 0.0
-        for j in range(n_out):
-            s += W[h, j] * e[j]
-        delta[h] = lam * y[h] * (1.0 - y[h]) * s / n_k
-    for i in range(n_in - 1):
-        xi = x[i]
-        if xi != 0.0:
-            c = eta_hidden * xi / n_in
-            for h in range(n_hidden):
-                V[i, h] += c * delta[h]
-    c = eta_hidden / n_in
-    for h in range(n_hidden):
-        V[n_in - 1, h] += c * delta[h]
-    for k in range(n_k):
-        yk = y[k]
-        for j in range(n_out):
-            d_w = weight_delta(a, yk, eps[k, j], weight_input)
-            d_sigma = sigma_delta(S[k, j], z[k, j], yk, basis, sigma_input, c_sigma)
-            W[k, j] += eta_w * d_w
-            S[k, j] = sigma_next(S[k, j], eta_sigma, a, d_sigma)
+
+def rule_lanes(rules) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The per-lane rule codes (basis, sigma_input, weight_input) that `update` takes."""
+    specs = [r if isinstance(r, Rule) else parse_rule(r) for r in rules]
+    return (np.array([r.basis for r in specs], dtype=np.int64),
+            np.array([r.sigma_input for r in specs], dtype=np.bool_),
+            np.array([r.weight_input for r in specs], dtype=np.bool_))
 
 
 @dataclass
@@ -154,19 +201,24 @@ class Network:
         self.params = params or init_parameters(generator(seeds.init), self.n_inputs,
                                                 self.n_outputs, self.hidden_units)
         self.noise = generator(seeds.noise)
-        self._rule = parse_rule(rule)
+        self.rule = rule
+        self._views_key: tuple | None = None
         self.hyper = hyper or HyperParameters()
         self.r_hat = 0.0
         self.trials = 0
-        self._u = np.empty(self.hidden_units)
-        self._e = np.empty(self.n_outputs)
-        self._delta = np.empty(self.hidden_units)
+        # scratch of one lane (B = 1) for the kernels
+        self._u = np.empty((self.hidden_units, 1))
+        self._e = np.empty((self.n_outputs, 1))
+        self._delta = np.empty((self.hidden_units, 1))
+        self._a = np.empty(1)
         # the pending sample: input, noise and the activations they produced
         self._x = np.empty(self.n_inputs)
         self._z = np.empty((n_k, self.n_outputs))
         self._y = np.empty(n_k)
         self._eps = np.empty((n_k, self.n_outputs))
         self._o = np.empty(self.n_outputs)
+        # the same buffers as one-lane views, the shapes the kernels take
+        self._lane_buffers = (self._y[:, None], self._eps[..., None], self._o[:, None])
         self.pending = False
 
     # -- rule -------------------------------------------------------------------------------
@@ -177,6 +229,17 @@ class Network:
     @rule.setter
     def rule(self, name: str) -> None:
         self._rule = parse_rule(name)
+        self._rule_lanes = rule_lanes([self._rule])
+
+    def _lane_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """V, W, Sigma as one-lane views (I, H, 1), (K, J, 1) that share their memory."""
+        p = self.params
+        arrays = (p.V, p.W, p.S)
+        if self._views_key is None or any(a is not b for a, b in zip(arrays, self._views_key)):
+            p.V, p.W, p.S = (np.ascontiguousarray(a, dtype=np.float64) for a in arrays)
+            self._views_key = (p.V, p.W, p.S)
+            self._views = (p.V[..., None], p.W[..., None], p.S[..., None])
+        return self._views
 
     @property
     def rule_spec(self) -> Rule:
@@ -193,9 +256,10 @@ class Network:
             raise ValueError("inputs must lie in [0, 1] (SPEC §2)")
         self._x[:] = x
         self._z[:] = self.noise.standard_normal(self._z.shape)
-        p = self.params
-        forward(self._x, p.V, p.W, p.S, self._z, self.hyper.lam, self._u, self._y, self._eps,
-                self._o)
+        V, W, S = self._lane_params()
+        forward, _ = lane_kernels(1)
+        y, eps, o = self._lane_buffers
+        forward(self._x, V, W, S, self._z, self.hyper.lam, self._u, y, eps, o)
         self.pending = True
         return self._o.copy()
 
@@ -206,11 +270,15 @@ class Network:
         r = float(reward)
         if not 0.0 <= r <= 1.0:  # eq. 12's range; also rejects NaN and infinities
             raise ValueError(f"reward must lie in [0, 1], got {reward!r}")
-        hp, rule, p = self.hyper, self._rule, self.params
+        hp = self.hyper
         a = r - self.r_hat
-        update(self._x, p.V, p.W, p.S, self._z, self._eps, self._y, a, hp.lam, hp.eta_w,
-               hp.eta_sigma, hp.eta_hidden, hp.c_sigma, rule.basis, rule.sigma_input,
-               rule.weight_input, self._e, self._delta)
+        self._a[0] = a
+        V, W, S = self._lane_params()
+        _, update = lane_kernels(1)
+        y, eps, _ = self._lane_buffers
+        update(self._x, V, W, S, self._z, eps, y, self._a,
+               hp.lam, hp.eta_w, hp.eta_sigma, hp.eta_hidden, hp.c_sigma, *self._rule_lanes,
+               self._e, self._delta)
         self.r_hat = expected_reward_next(self.r_hat, r, hp.discount)
         self.trials += 1
         self.pending = False

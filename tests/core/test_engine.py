@@ -2,10 +2,11 @@ import numpy as np
 import pytest
 
 from ssrl_ros.core.datasets import get_kind
-from ssrl_ros.core.engine import ExperimentConfig, prepare_run, run_experiment, simulate
-from ssrl_ros.core.network import Network
+from ssrl_ros.core.engine import (ExperimentConfig, prepare_run, run_experiment, simulate,
+                                  simulate_many, simulate_rules)
+from ssrl_ros.core.network import Network, lane_kernels
 from ssrl_ros.core.robot import puma560
-from ssrl_ros.core.rules import RULE_NAMES
+from ssrl_ros.core.rules import RULE_NAMES, HyperParameters
 from ssrl_ros.core.task import from_unit, joint_reward
 from ssrl_ros.errors import ParameterError
 
@@ -56,6 +57,33 @@ def test_batch_equals_single_networks_for_all_rules():
                 single = single_network_rewards(kind, cfg.trials, cfg.seed, run, rule)
                 np.testing.assert_array_equal(batch[kind][i, run], single,
                                               err_msg=f"{kind} {rule} run {run}")
+
+
+def test_rules_as_lanes_equal_one_network_each():
+    """The 8-lane (and a 3-lane) trial loop gives each rule exactly its single-network run."""
+    inputs = prepare_run("24x6", 400, 6, 1)
+    singles = {rule: simulate(inputs, rule).rewards for rule in RULE_NAMES}
+    lanes = simulate_many(inputs, RULE_NAMES)
+    for i, rule in enumerate(RULE_NAMES):
+        np.testing.assert_array_equal(lanes[i], singles[rule], err_msg=rule)
+    three = ["RSni", "SSii", "SSnn"]
+    np.testing.assert_array_equal(simulate_many(inputs, three),
+                                  np.stack([singles[r] for r in three]))
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 400, 512])
+def test_chunked_noise_gives_the_same_run(chunk):
+    """Drawing the noise in chunks (any size, one reused buffer) changes no value."""
+    hyper = HyperParameters(c_sigma=0.7)
+    out = np.empty((len(RULE_NAMES), 400))
+    simulate_rules("6x3", 400, 5, 2, RULE_NAMES, hyper, out, chunk=chunk, buffers={})
+    np.testing.assert_array_equal(out, simulate_many(prepare_run("6x3", 400, 5, 2), RULE_NAMES,
+                                                     hyper))
+
+
+def test_lane_kernels_need_a_lane():
+    with pytest.raises(ParameterError):
+        lane_kernels(0)
 
 
 def test_rule_switch_in_engine_equals_switch_in_network():
