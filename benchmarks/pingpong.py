@@ -1,7 +1,10 @@
 """A plain two-process DDS ping-pong with rclpy (the middleware's limit for a lockstep graph).
 
-    python pingpong.py pong &           # echoes 'ping' -> 'pong'
-    python pingpong.py ping SECONDS     # prints round trips per second
+    python pingpong.py pong [lean] &          # echoes 'ping' -> 'pong'
+    python pingpong.py ping SECONDS [lean]    # prints round trips per second
+
+`lean` spins ssrl_ros's LeanExecutor (the nodes' executor) instead of rclpy's
+SingleThreadedExecutor, so the two numbers separate the middleware from the executor.
 """
 
 import sys
@@ -19,7 +22,12 @@ def main() -> int:
     role = sys.argv[1]
     rclpy.init()
     node = rclpy.create_node(f"bench_{role}")
-    ex = SingleThreadedExecutor()
+    if "lean" in sys.argv[2:]:
+        from ssrl_ros.nodes.executor import LeanExecutor
+
+        ex = LeanExecutor()
+    else:
+        ex = SingleThreadedExecutor()
     ex.add_node(node)
     if role == "pong":
         pub = node.create_publisher(JointState, "pong", QOS)

@@ -39,6 +39,22 @@ QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPo
                  history=HistoryPolicy.KEEP_LAST, depth=1000)
 
 
+def no_events() -> dict:
+    """Keyword arguments for create_publisher/create_subscription without rclpy's default QoS
+    event handlers. Each handler is one more entity the executor rebuilds into its wait set on
+    every wake-up (in Python), i.e. on every message of the protocol; dropping the 8-10 of a
+    node cut its CPU per trial (docs/benchmarks.md). A QoS mismatch then shows as peers that
+    never match (the target publisher waits and says so) instead of a warning."""
+    return {"event_callbacks": _NoEventCallbacks()}
+
+
+class _NoEventCallbacks:
+    """Creates no event handlers (duck-types Publisher/SubscriptionEventCallbacks)."""
+
+    def create_event_handlers(self, *args, **kwargs) -> list:
+        return []
+
+
 class BadMessage(ValueError):
     """A message that fails its checks; the reason names the counter it is dropped under."""
 
@@ -174,18 +190,21 @@ def declare_phase_parameters(node: Node):
 
 
 def make_executor():
-    """The single-threaded executor; SSRL_EXECUTOR=events selects rclpy's experimental events
-    executor (it stalled this graph after the first message in a test, so it is opt-in)."""
-    try:
+    """The executor the nodes spin: the lean single-threaded one (nodes/executor.py) by default;
+    SSRL_EXECUTOR=single selects rclpy's SingleThreadedExecutor, =events rclpy's experimental
+    EventsExecutor (it stalled this graph after the first message in a test)."""
+    choice = os.environ.get("SSRL_EXECUTOR", "lean")
+    if choice == "events":
         from rclpy.experimental import EventsExecutor
 
-        if os.environ.get("SSRL_EXECUTOR", "single") == "events":
-            return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        pass
-    from rclpy.executors import SingleThreadedExecutor
+        return EventsExecutor()
+    if choice == "single":
+        from rclpy.executors import SingleThreadedExecutor
 
-    return SingleThreadedExecutor()
+        return SingleThreadedExecutor()
+    from .executor import LeanExecutor
+
+    return LeanExecutor()
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -194,7 +213,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     from ..errors import SsrlError
 
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -216,6 +235,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         print(f"error: {exc}", flush=True)
         code = 2
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             closer = getattr(node, "close", None)
             if closer is not None:

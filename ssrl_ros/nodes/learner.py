@@ -27,9 +27,9 @@ from ..core.robot import puma560
 from ..core.rules import RULE_NAMES, HyperParameters, parse_rule
 from ..core.task import from_unit
 from ..errors import SsrlError
-from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET,
-                     BadMessage, DropCounter, check_pose, check_reward, declare,
-                     declare_phase_parameters, run_node, stamp_key, status_array)
+from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, BadMessage,
+                     DropCounter, check_pose, check_reward, declare, declare_phase_parameters,
+                     no_events, run_node, stamp_key, status_array)
 
 # ROS parameter name -> HyperParameters field
 HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
@@ -116,10 +116,12 @@ class Learner(Node):
 
         self._warm_up()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.pub_action = self.create_publisher(JointState, TOPIC_ACTION, QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
-        self.create_subscription(PoseStamped, TOPIC_TARGET, self._on_target, QOS)
-        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS)
+        self.pub_action = self.create_publisher(JointState, TOPIC_ACTION, QOS, **no_events())
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
+                                             **no_events())
+        self.create_subscription(PoseStamped, TOPIC_TARGET, self._on_target, QOS,
+                                 **no_events())
+        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, **no_events())
         self.create_timer(0.05, self._on_timer)
         self.create_timer(self.diag_period, self._publish_diagnostics)
         self.get_logger().info(f"{kind.name}: {kind.n_inputs} inputs, {self.net.hidden_units} "

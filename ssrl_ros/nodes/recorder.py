@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ..io.mcap_recorder import McapRecorder, qos_yaml
-from .common import QOS, declare, run_node
+from .common import QOS, declare, no_events, run_node
 
 DEFAULT_TOPICS = ["target", "target_joints", "action", "reward", "/diagnostics",
                   "/parameter_events"]
@@ -90,7 +90,7 @@ class Recorder(Node):
             self.create_subscription(
                 cls, name, lambda data, info, n=name, t=type_name: self._on_message(n, t, data,
                                                                                     info),
-                qos, raw=True)
+                qos, raw=True, **no_events())
             self.subscribed.add(name)
 
     def _channel(self, topic: str, type_name: str) -> int:

@@ -22,7 +22,7 @@ from ..core.robot import puma560
 from ..core.task import reward_of_joints
 from .common import (QOS, REWARD_NAME, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD,
                      TOPIC_TARGET_JOINTS, BadMessage, DropCounter, check_joints, declare,
-                     key_to_stamp, run_node, stamp_key, status_array)
+                     key_to_stamp, no_events, run_node, stamp_key, status_array)
 
 
 class RewardNode(Node):
@@ -62,10 +62,12 @@ class RewardNode(Node):
         # compile the kernels before the first action arrives
         reward_of_joints(self.lower, self.lower, self.lower, self.upper, self._t, self._s)
         self.robot.forward_kinematics(self._q6)
-        self.pub_reward = self.create_publisher(JointState, TOPIC_REWARD, QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
-        self.create_subscription(JointState, TOPIC_TARGET_JOINTS, self._on_target_joints, QOS)
-        self.create_subscription(JointState, TOPIC_ACTION, self._on_action, QOS)
+        self.pub_reward = self.create_publisher(JointState, TOPIC_REWARD, QOS, **no_events())
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
+                                             **no_events())
+        self.create_subscription(JointState, TOPIC_TARGET_JOINTS, self._on_target_joints, QOS,
+                                 **no_events())
+        self.create_subscription(JointState, TOPIC_ACTION, self._on_action, QOS, **no_events())
         self.create_timer(0.1, self._expire)
         self.create_timer(self.diag_period, self._publish_diagnostics)
 

@@ -24,7 +24,7 @@ from ..core.robot import puma560
 from ..core.seeding import generator, run_seeds
 from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_TARGET_JOINTS,
                      BadMessage, DropCounter, check_reward, declare, declare_phase_parameters,
-                     key_to_stamp, run_node, stamp_key, status_array)
+                     key_to_stamp, no_events, run_node, stamp_key, status_array)
 
 
 class TargetPublisher(Node):
@@ -88,10 +88,12 @@ class TargetPublisher(Node):
         self._last_progress_k = 0
         self.done = Future()
 
-        self.pub_joints = self.create_publisher(JointState, TOPIC_TARGET_JOINTS, QOS)
-        self.pub_target = self.create_publisher(PoseStamped, TOPIC_TARGET, QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10)
-        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS)
+        self.pub_joints = self.create_publisher(JointState, TOPIC_TARGET_JOINTS, QOS,
+                                                **no_events())
+        self.pub_target = self.create_publisher(PoseStamped, TOPIC_TARGET, QOS, **no_events())
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
+                                             **no_events())
+        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, **no_events())
         self.timer = self.create_timer(0.005, self._on_timer)
         self.get_logger().info(
             f"{kind.name}, seed {seed} run {run}: {trials} trials, phases {layout.name} "

@@ -1,0 +1,173 @@
+"""A lean single-threaded executor for the protocol nodes.
+
+rclpy's SingleThreadedExecutor rebuilds its wait set in Python on every wake-up (one context
+manager per entity, ~20 per node), wraps every callback in a Task and triggers its own guard
+condition twice per callback, which makes the next wait return at once with nothing to do. On
+this graph that was most of each node's CPU per trial (docs/benchmarks.md). This executor keeps
+one wait set and the entities' handles for as long as the nodes' entities stay the same (any
+change wakes the executor through its guard condition, and it then rebuilds), and runs the
+callbacks directly.
+
+Scope: plain (non-async) callbacks of subscriptions, timers, services, clients, guard conditions
+and waitables, all in the spinning thread; callback groups are irrelevant with one thread.
+`SSRL_EXECUTOR=single` selects rclpy's executor instead (see common.make_executor).
+"""
+
+from __future__ import annotations
+
+import inspect
+from contextlib import ExitStack
+from typing import Optional
+
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.waitable import NumberOfEntities
+
+
+class LeanExecutor(Executor):
+    """Single-threaded executor with a persistent wait set (see the module docstring)."""
+
+    def __init__(self, *, context=None) -> None:
+        super().__init__(context=context)
+        self._handles: ExitStack | None = None
+        self._wait_set = None
+        self._entities: tuple = ()
+
+    # -- the wait set -------------------------------------------------------------------------
+    def _release(self) -> None:
+        if self._handles is not None:
+            self._handles.close()
+        self._handles = None
+        self._wait_set = None
+
+    def _build(self) -> None:
+        """Collect the nodes' entities, hold their handles, size one wait set for them."""
+        self._release()
+        stack = ExitStack()
+        subs, timers, clients, services, guards, waitables = [], [], [], [], [], []
+        count = NumberOfEntities()
+        for node in self.get_nodes():
+            for kind, entities in ((subs, node.subscriptions), (timers, node.timers),
+                                   (clients, node.clients), (services, node.services),
+                                   (guards, node.guards)):
+                for entity in entities:
+                    try:
+                        stack.enter_context(entity.handle)
+                    except Exception:  # InvalidHandle: destroyed meanwhile
+                        continue
+                    kind.append(entity)
+            for waitable in node.waitables:
+                try:
+                    stack.enter_context(waitable)
+                except Exception:
+                    continue
+                waitables.append(waitable)
+                count += waitable.get_num_entities()
+        own_guards = [self._guard, self._sigint_gc]
+        for gc in own_guards:
+            stack.enter_context(gc.handle)
+        stack.enter_context(self._context.handle)
+        self._wait_set = _rclpy.WaitSet(
+            len(subs) + count.num_subscriptions, len(guards) + len(own_guards)
+            + count.num_guard_conditions, len(timers) + count.num_timers,
+            len(clients) + count.num_clients, len(services) + count.num_services,
+            count.num_events, self._context.handle)
+        self._handles = stack
+        self._entities = (subs, timers, clients, services, guards, waitables)
+
+    # -- spinning -----------------------------------------------------------------------------
+    def spin_once(self, timeout_sec: Optional[float] = None) -> None:
+        """Wait up to timeout_sec (None: forever) and run every callback that is ready."""
+        if self._is_shutdown:
+            return
+        if self._wait_set is None:
+            self._build()
+        ws = self._wait_set
+        subs, timers, clients, services, guards, waitables = self._entities
+        ws.clear_entities()
+        for e in subs:
+            ws.add_subscription(e.handle)
+        for e in clients:
+            ws.add_client(e.handle)
+        for e in services:
+            ws.add_service(e.handle)
+        for e in timers:
+            ws.add_timer(e.handle)
+        for e in guards:
+            ws.add_guard_condition(e.handle)
+        ws.add_guard_condition(self._guard.handle)
+        ws.add_guard_condition(self._sigint_gc.handle)
+        for w in waitables:
+            w.add_to_wait_set(ws)
+        ws.wait(-1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9))
+        if self._is_shutdown:
+            return
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        guards_ready = ws.get_ready_entities("guard_condition")
+        ready_waitables = [w for w in waitables if w.is_ready(ws)]
+        if self._guard.handle.pointer in guards_ready:
+            self._wait_set = None  # entities or nodes changed: rebuild before the next wait
+        timers_ready = ws.get_ready_entities("timer")
+        for tmr in timers:
+            if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
+                tmr.handle.call_timer()
+                _run(tmr.callback)
+        subs_ready = ws.get_ready_entities("subscription")
+        for sub in subs:
+            if sub.handle.pointer in subs_ready:
+                msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
+                if msg_info is not None:
+                    if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                        _run(sub.callback, msg_info[0])
+                    else:
+                        _run(sub.callback, *msg_info)
+        for gc in guards:
+            if gc.handle.pointer in guards_ready and gc.callback is not None:
+                _run(gc.callback)
+        clients_ready = ws.get_ready_entities("client")
+        for cli in clients:
+            if cli.handle.pointer in clients_ready:
+                header, response = cli.handle.take_response(cli.srv_type.Response)
+                if header is not None:
+                    try:
+                        future = cli.get_pending_request(header.request_id.sequence_number)
+                    except KeyError:
+                        continue  # the request was cancelled
+                    future._set_executor(self)
+                    future.set_result(response)
+        services_ready = ws.get_ready_entities("service")
+        for srv in services:
+            if srv.handle.pointer in services_ready:
+                request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                if header is not None:
+                    srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+        for w in ready_waitables:
+            _finish(w.execute(w.take_data()))
+
+    def spin(self) -> None:
+        while self._context.ok() and not self._is_shutdown:
+            self.spin_once()
+
+    def shutdown(self, timeout_sec: Optional[float] = None) -> bool:
+        self._release()
+        return super().shutdown(timeout_sec)
+
+
+def _run(callback, *args) -> None:
+    result = callback(*args)
+    if inspect.iscoroutine(result):
+        _finish(result)
+
+
+def _finish(coro) -> None:
+    """Run a coroutine that completes without suspending (rclpy's waitables' `execute`)."""
+    try:
+        coro.send(None)
+    except StopIteration:
+        return
+    coro.close()
+    raise RuntimeError("LeanExecutor runs plain callbacks only; use SSRL_EXECUTOR=single for "
+                       "callbacks that await")
+

@@ -1,0 +1,105 @@
+"""The lean executor: every entity kind runs, entities added or destroyed while spinning are
+picked up, and it behaves like rclpy's executor on the same traffic."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+import rclpy
+from rcl_interfaces.srv import GetParameters
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import Int32
+
+from ssrl_ros.nodes.common import QOS, no_events
+from ssrl_ros.nodes.executor import LeanExecutor
+
+
+@pytest.fixture
+def ctx():
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def spin_until(executor, condition, timeout=10.0):
+    end = time.monotonic() + timeout
+    while not condition() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+def test_subscriptions_timers_services_and_clients_run(ctx):
+    node = rclpy.create_node("lean_a", context=ctx)
+    node.declare_parameter("answer", 42)
+    ex = LeanExecutor(context=ctx)
+    ex.add_node(node)
+    got, ticks = [], []
+    pub = node.create_publisher(Int32, "lean_topic", QOS, **no_events())
+    node.create_subscription(Int32, "lean_topic", lambda m: got.append(m.data), QOS)
+    timer = node.create_timer(0.01, lambda: ticks.append(1))
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    for i in range(50):
+        pub.publish(Int32(data=i))
+    assert spin_until(ex, lambda: len(got) == 50)
+    assert got == list(range(50))
+    assert spin_until(ex, lambda: len(ticks) >= 3)
+    # a parameter service of the node, called through a client on the same executor
+    cli = node.create_client(GetParameters, "/lean_a/get_parameters")
+    assert spin_until(ex, cli.service_is_ready)
+    future = cli.call_async(GetParameters.Request(names=["answer"]))
+    assert spin_until(ex, future.done)
+    assert future.result().values[0].integer_value == 42
+    # a destroyed timer stops firing; a subscription created while spinning receives
+    node.destroy_timer(timer)
+    ex.spin_once(timeout_sec=0.05)
+    before = len(ticks)
+    late = []
+    node.create_subscription(Int32, "lean_topic", lambda m: late.append(m.data), QOS)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 1)
+    pub.publish(Int32(data=7))
+    assert spin_until(ex, lambda: late == [7])
+    assert len(ticks) == before
+    ex.shutdown()
+    node.destroy_node()
+
+
+def test_same_deliveries_as_rclpys_executor(ctx):
+    """Both executors see the same 200 messages in the same order (raw and typed)."""
+    results = {}
+    for name, cls in (("lean", LeanExecutor), ("rclpy", SingleThreadedExecutor)):
+        node = rclpy.create_node(f"cmp_{name}", context=ctx)
+        ex = cls(context=ctx)
+        ex.add_node(node)
+        typed, raw = [], []
+        topic = f"cmp_topic_{name}"
+        pub = node.create_publisher(Int32, topic, QOS)
+        node.create_subscription(Int32, topic, lambda m: typed.append(m.data), QOS)
+        node.create_subscription(Int32, topic, lambda d, info: raw.append(
+            (bytes(d), info["source_timestamp"] > 0)), QOS, raw=True)
+        assert spin_until(ex, lambda: pub.get_subscription_count() == 2)
+        for i in range(200):
+            pub.publish(Int32(data=i))
+        assert spin_until(ex, lambda: len(typed) == 200 and len(raw) == 200)
+        results[name] = (typed, raw)
+        ex.shutdown()
+        node.destroy_node()
+    assert results["lean"] == results["rclpy"]
+    assert results["lean"][0] == list(range(200))
+
+
+def test_shutdown_of_the_context_ends_spin(ctx):
+    """A context shut down from another thread (what rclpy's SIGINT handler does) wakes a
+    spin that waits with no timeout."""
+    node = rclpy.create_node("lean_stop", context=ctx)
+    ex = LeanExecutor(context=ctx)
+    ex.add_node(node)
+    threading.Timer(0.3, lambda: rclpy.shutdown(context=ctx)).start()
+    start = time.monotonic()
+    try:
+        ex.spin()
+    except rclpy.executors.ExternalShutdownException:
+        pass
+    assert 0.2 < time.monotonic() - start < 5
