@@ -34,27 +34,33 @@ def main() -> int:
         node.create_subscription(JointState, "ping", pub.publish, QOS)
         try:
             ex.spin()
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
             pass
         return 0
     seconds = float(sys.argv[2])
     pub = node.create_publisher(JointState, "ping", QOS)
     count = [0]
-    msg = JointState(name=["a"] * 6, position=[0.1] * 6)
+    msg = JointState(name=["a"] * 6, position=[0.0] * 6)
 
-    def on_pong(_m):
+    def on_pong(m):
+        if m.position[0] != msg.position[0]:
+            return  # an answer to an earlier start-up ping: keep one ping in flight
         count[0] += 1
+        msg.position[0] = float(count[0])
         pub.publish(msg)
 
     node.create_subscription(JointState, "pong", on_pong, QOS)
     while pub.get_subscription_count() == 0 or node.count_publishers("pong") == 0:
         ex.spin_once(timeout_sec=0.05)
-    time.sleep(0.5)
-    pub.publish(msg)
-    start = time.monotonic()
+    # the first ping may be answered before the pong's publisher matched us: ping until a pong
+    deadline = time.monotonic() + 30
+    while count[0] == 0 and time.monotonic() < deadline:
+        pub.publish(msg)
+        ex.spin_once(timeout_sec=0.2)
+    start, first = time.monotonic(), count[0]
     while time.monotonic() - start < seconds:
         ex.spin_once(timeout_sec=0.1)
-    print(f"{count[0] / (time.monotonic() - start):.1f}")
+    print(f"{(count[0] - first) / (time.monotonic() - start):.1f}")
     rclpy.try_shutdown()
     return 0
 

@@ -140,11 +140,14 @@ def bringup(kind: str, trials: int, record: Path | None = None) -> float:
     return float(m.group(1))
 
 
-def pingpong(seconds: float = 5.0) -> float:
+def pingpong(seconds: float = 5.0, executor: str = "") -> float:
+    """Round trips/s of two rclpy processes echoing a JointState; executor "lean" spins the
+    nodes' LeanExecutor instead of rclpy's SingleThreadedExecutor."""
     script = str(ROOT / "benchmarks" / "pingpong.py")
-    pong = subprocess.Popen([sys.executable, script, "pong"], env=ENV)
+    extra = [executor] if executor else []
+    pong = subprocess.Popen([sys.executable, script, "pong", *extra], env=ENV)
     try:
-        out = subprocess.run([sys.executable, script, "ping", str(seconds)], env=ENV,
+        out = subprocess.run([sys.executable, script, "ping", str(seconds), *extra], env=ENV,
                              capture_output=True, text=True, timeout=120, check=True)
         return float(out.stdout.split()[-1])
     finally:
@@ -171,10 +174,12 @@ def main() -> int:
     row("peak float64 matmul (2000x2000)", f"{peak / 1e9:.1f} GFLOP/s")
 
     runs, trials = (5, 20000) if q else (50, 20000)
-    wall, rss = engine_full(runs, trials)
+    walls, rss = zip(*(engine_full(runs, trials) for _ in range(1 if q else 2)))
+    wall, rss = min(walls), max(rss)
     work = 6 * 8 * runs * trials
-    row(f"batch engine, full protocol ({work / 1e6:.0f} M network-trials)", f"{wall:.1f} s",
-        "<= 15 s (50 runs)")
+    other = f" (runs: {', '.join(f'{w:.1f}' for w in walls)})" if len(walls) > 1 else ""
+    row(f"batch engine, full protocol ({work / 1e6:.0f} M network-trials), best", f"{wall:.1f} s"
+        + other, "<= 15 s (50 runs)")
     row("batch engine peak RSS", f"{rss:.0f} MB", "<= 2048 MB")
 
     t_eng, t_ref, flops = engine_vs_reference(500 if q else 1000)
@@ -188,21 +193,33 @@ def main() -> int:
     step = single_step()
     row("single learner step (act + learn, 6x6), median", f"{step * 1e6:.1f} us", "<= 30 us")
 
-    g_trials = 3000 if q else 20000
+    g_trials, pairs = (3000, 1) if q else (20000, 3)
     rtt = pingpong(3 if q else 5)
-    row("DDS ping-pong, two rclpy processes", f"{rtt:.0f} round trips/s")
-    plain = bringup("6x6", g_trials)
-    row(f"bringup 6x6, {g_trials} trials", f"{plain:.0f} trials/s", ">= 1000")
-    row("  trials/s / round trips/s", f"{plain / rtt:.2f}", ">= 0.5")
-    rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}.mcap")
-    try:
-        rec = bringup("6x6", g_trials, rec_path)
-        size = rec_path.stat().st_size
-    finally:
-        rec_path.unlink(missing_ok=True)
-    row("bringup 6x6 with recording", f"{rec:.0f} trials/s")
-    row("  recording cost", f"{100 * (1 - rec / plain):.0f} %", "<= 10 %")
-    row(f"  recording size per {g_trials} trials", f"{size / 1e6:.1f} MB")
+    rtt_lean = pingpong(3 if q else 5, "lean")
+    row("DDS ping-pong, two rclpy processes (rclpy executor)", f"{rtt:.0f} round trips/s")
+    row("DDS ping-pong, two rclpy processes (LeanExecutor)", f"{rtt_lean:.0f} round trips/s")
+    # plain and recorded runs alternate, so a slow spell of the machine hits both alike
+    plain, rec, sizes = [], [], []
+    for i in range(pairs):
+        plain.append(bringup("6x6", g_trials))
+        rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}_{i}.mcap")
+        try:
+            rec.append(bringup("6x6", g_trials, rec_path))
+            sizes.append(rec_path.stat().st_size)
+        finally:
+            rec_path.unlink(missing_ok=True)
+    p_med, r_med = statistics.median(plain), statistics.median(rec)
+    spread = f" ({min(plain):.0f}-{max(plain):.0f})" if pairs > 1 else ""
+    row(f"bringup 6x6, {g_trials} trials, median of {pairs}", f"{p_med:.0f} trials/s{spread}",
+        ">= 1000")
+    row("  trials/s / round trips/s (rclpy executor)", f"{p_med / rtt:.2f}", ">= 0.5")
+    row("  trials/s / round trips/s (LeanExecutor)", f"{p_med / rtt_lean:.2f}")
+    spread = f" ({min(rec):.0f}-{max(rec):.0f})" if pairs > 1 else ""
+    row(f"bringup 6x6 with recording, median of {pairs}", f"{r_med:.0f} trials/s{spread}")
+    costs = [100 * (1 - r / p) for p, r in zip(plain, rec)]
+    row("  recording cost (median of the pairs)", f"{statistics.median(costs):.0f} %",
+        "<= 10 %")
+    row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
 
     print("scaling (6x6, 8 rules):")
     for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],
