@@ -3,7 +3,9 @@
 Publishes trial k as `target_joints` (the true joints, for the reward node) then `target`
 (PoseStamped, for the learner), both stamped with trial k's stamp; publishes trial k + 1 only
 after the reward for trial k; re-sends trial k with the same stamp after `reward_timeout_s`.
-Exits 0 when every trial has been rewarded.
+Exits 0 when every trial has been rewarded. With `progress_path` it logs every trial's stamp
+(before sending) and reward, and a restarted publisher resumes the run from the log
+(io/progress_log.py).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from sensor_msgs.msg import JointState
 from ..core.datasets import generate_dataset, get_kind
 from ..core.robot import puma560
 from ..core.seeding import generator, run_seeds
+from ..errors import SsrlError
+from ..io.progress_log import ProgressLog
 from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_TARGET_JOINTS,
                      BadMessage, DropCounter, check_reward, declare, declare_phase_parameters,
                      key_to_stamp, no_events, run_node, stamp_key, status_array)
@@ -63,9 +67,14 @@ class TargetPublisher(Node):
         self.progress_period = declare(self, "progress_period_s", 0.5,
                                        "Period of the progress status on /diagnostics",
                                        float_range=(0.01, 3600.0))
+        progress_path = declare(self, "progress_path", "",
+                                "Log every trial's stamp and reward here; started with an "
+                                "existing log of the same run, resume it (after a crash)",
+                                read_only=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.kind, self.seed, self.run = kind, seed, run
+        replay = data is not None
         if data is None:
             data = generate_dataset(kind, trials, generator(run_seeds(seed, run).data), layout)
         self.data = data
@@ -87,6 +96,19 @@ class TargetPublisher(Node):
         self._last_progress = 0.0
         self._last_progress_k = 0
         self.done = Future()
+        self.log = None
+        self.resumed_at = None
+        if progress_path:
+            if self.open_loop_hz > 0:
+                raise SsrlError("progress_path needs the lockstep protocol (not open loop)")
+            header = {"kind": kind.name, "seed": seed, "run": run, "trials": trials,
+                      "phases": layout.name, "phase_a": list(layout.phase_a),
+                      "phase_b": list(layout.phase_b), "replay": replay}
+            self.log, progress = ProgressLog.open(progress_path, header, trials)
+            if progress is not None:
+                self.stamps[:], self.rewards[:] = progress.stamps, progress.rewards
+                self.k = self.resumed_at = progress.next_trial
+                self.get_logger().info(f"resuming from {progress_path} at trial {self.k}")
 
         self.pub_joints = self.create_publisher(JointState, TOPIC_TARGET_JOINTS, QOS,
                                                 **no_events())
@@ -124,6 +146,8 @@ class TargetPublisher(Node):
             if k > 0 and key <= self.stamps[k - 1]:
                 key = int(self.stamps[k - 1]) + 1  # stamps strictly increase
             self.stamps[k] = key
+            if self.log is not None:
+                self.log.sent(k, key)  # before it goes out: a restart re-sends this stamp
         stamp = key_to_stamp(int(self.stamps[k]))
         js = JointState()
         js.header.stamp = stamp
@@ -162,6 +186,8 @@ class TargetPublisher(Node):
             self.dropped.drop("stale_reward")  # a duplicate or a reward for an earlier trial
             return
         self.rewards[self.k] = r
+        if self.log is not None:
+            self.log.rewarded(self.k, r)
         self.k += 1
         self.waiting = False
         tenth = self.trials // 10
@@ -184,8 +210,13 @@ class TargetPublisher(Node):
                 return
             self.started = True
             self.first_sent_at = now
-            self.get_logger().info("peers matched: starting trial 0")
-            self._send(resend=False)
+            if self.k == self.trials:
+                self.get_logger().info("the progress log says the run is complete")
+                self._finish()
+                return
+            self.get_logger().info(f"peers matched: starting trial {self.k}")
+            # a resumed trial that was sent before goes out again with its stamp: a re-send
+            self._send(resend=bool(self.stamps[self.k]))
             return
         if self.done.done():
             return
@@ -225,18 +256,23 @@ class TargetPublisher(Node):
     def _finish(self) -> None:
         if self.done.done():
             return
-        wall = time.monotonic() - self.first_sent_at
+        wall = max(time.monotonic() - self.first_sent_at, 1e-9)
         self._publish_progress(time.monotonic())
+        first = self.resumed_at or 0  # trials run by this process: first..trials-1
         if self.rewards_out:
             np.savez(self.rewards_out, rewards=self.rewards, stamps=self.stamps,
                      wall_time_s=wall, resends=self.resends, kind=self.kind.name,
-                     seed=self.seed, run=self.run, change=self.data.change)
+                     seed=self.seed, run=self.run, change=self.data.change,
+                     resumed_at=first)
         c = self.data.change
+        resumed = f" (resumed at trial {first})" if self.resumed_at is not None else ""
         self.get_logger().info(
-            f"run complete: {self.trials} trials in {wall:.2f} s ({self.trials / wall:.0f} "
-            f"trials/s), mean reward {np.nanmean(self.rewards):.4f} (phase A "
+            f"run complete{resumed}: {self.trials - first} trials in {wall:.2f} s "
+            f"({(self.trials - first) / wall:.0f} trials/s), mean reward {np.nanmean(self.rewards):.4f} (phase A "
             f"{np.nanmean(self.rewards[:c]):.4f}, B {np.nanmean(self.rewards[c:]):.4f}), "
             f"{self.resends} re-sends, {int(np.isnan(self.rewards).sum())} unrewarded")
+        if self.log is not None:
+            self.log.close()
         self.timer.cancel()
         self.done.set_result(0)
 

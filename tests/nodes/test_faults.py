@@ -172,3 +172,43 @@ def test_reward_node_killed_and_restarted(launch, probe, tmp_path):
     np.testing.assert_array_equal(rewards, simulate(prepare_run(kind, trials, seed, 0),
                                                     "SSin").rewards)
     probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
+
+
+def test_target_publisher_killed_and_restarted(launch, probe, tmp_path):
+    """The restarted trial clock resumes from its progress log: the run completes, no trial is
+    learned twice or skipped (the rewards equal the batch engine's bit for bit), and the
+    learner's update count equals the number of trials."""
+    from ssrl_ros.core.engine import simulate
+
+    trials, kind, seed = 700, "6x3", 8
+    out = tmp_path / "rewards.npz"
+    log = tmp_path / "progress.log"
+    tp_args = dict(trials=trials, seed=seed, rewards_out=str(out), progress_path=str(log),
+                   max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
+    launch("reward", kind)
+    launch("learner", kind, seed=seed, diagnostics_period_s=0.2)
+    tp = launch("target_publisher", kind, **tp_args)
+    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
+                     "trial 250")
+    tp.proc.send_signal(signal.SIGKILL)
+    tp.proc.wait(10)
+    assert not out.exists()
+    probe.spin_for(0.3)
+    restarted = launch("target_publisher", kind, **tp_args)
+    assert restarted.wait(120) == 0, restarted.text()
+    resumed_at = int(np.load(out)["resumed_at"])
+    assert 250 <= resumed_at < trials - 100, resumed_at  # it did not start over
+    assert f"resuming from {log} at trial {resumed_at}" in restarted.text()
+    rewards = np.load(out)["rewards"]
+    np.testing.assert_array_equal(rewards, simulate(prepare_run(kind, trials, seed, 0),
+                                                    "SSin").rewards)
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
+
+
+def test_target_publisher_refuses_a_progress_log_of_another_run(launch, tmp_path):
+    log = tmp_path / "progress.log"
+    log.write_text('# ssrl_ros progress 1 {"kind": "3x3"}\n')
+    tp = launch("target_publisher", "6x6", progress_path=str(log))
+    assert tp.wait(60) == 2
+    text = tp.text()
+    assert "error:" in text and "another run" in text and "Traceback" not in text

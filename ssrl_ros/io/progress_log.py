@@ -1,0 +1,115 @@
+"""The target publisher's progress log: what a restarted trial clock needs to resume a run.
+
+An append-only text file. Line 1 is `# ssrl_ros progress 1 <json header>` (kind, seed, run,
+trials, phases). Then, per trial k, `s k stamp` is written *before* trial k is first sent and
+`r k reward` when its reward arrives. Every line is flushed to the OS at once, so a killed
+process (SIGKILL) loses nothing; a line cut short by a crash is ignored on reading.
+
+On resume the first trial without a reward is re-sent with its logged stamp (if it was sent),
+so the learner either answers it as a re-send (pending or last action, no second update) or
+learns it for the first time; no trial is learned twice and none is skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DataFileError
+
+MAGIC = "# ssrl_ros progress 1 "
+
+
+@dataclass
+class Progress:
+    stamps: np.ndarray  # int64 per trial, 0 = never sent
+    rewards: np.ndarray  # float per trial, NaN = not rewarded
+
+    @property
+    def next_trial(self) -> int:
+        """The first trial without a reward."""
+        missing = np.flatnonzero(np.isnan(self.rewards))
+        return int(missing[0]) if missing.size else int(self.rewards.size)
+
+
+class ProgressLog:
+    """Open with `ProgressLog.open(path, header, trials)`; then `sent` and `rewarded`."""
+
+    def __init__(self, path: Path, file) -> None:
+        self.path = path
+        self._file = file
+
+    @classmethod
+    def open(cls, path: str | os.PathLike, header: dict, trials: int
+             ) -> tuple["ProgressLog", Progress | None]:
+        """Create the log, or read an existing one (which must be for the same run) and append
+        to it. Returns the log and the progress read (None for a new log)."""
+        path = Path(path)
+        progress = None
+        if path.exists():
+            progress = read_progress(path, header, trials)
+            f = open(path, "a", encoding="utf-8")
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            f = open(path, "x", encoding="utf-8")
+            f.write(MAGIC + json.dumps(header, sort_keys=True) + "\n")
+            f.flush()
+        return cls(path, f), progress
+
+    def sent(self, trial: int, stamp: int) -> None:
+        self._write(f"s {trial} {stamp}\n")
+
+    def rewarded(self, trial: int, reward: float) -> None:
+        self._write(f"r {trial} {reward!r}\n")
+
+    def _write(self, line: str) -> None:
+        self._file.write(line)
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+
+def read_progress(path: Path, header: dict, trials: int) -> Progress:
+    """The stamps and rewards logged in `path`; DataFileError if it is not a progress log of
+    this run (header mismatch) or is inconsistent."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"{path}: cannot read the progress log ({exc})") from None
+    lines = text.split("\n")
+    if not lines[0].startswith(MAGIC):
+        raise DataFileError(f"{path}: not an ssrl_ros progress log")
+    try:
+        logged = json.loads(lines[0][len(MAGIC):])
+    except json.JSONDecodeError:
+        raise DataFileError(f"{path}: damaged progress log header") from None
+    if logged != json.loads(json.dumps(header, sort_keys=True)):
+        diff = ", ".join(f"{k}: {logged.get(k)!r} (now {header.get(k)!r})"
+                         for k in sorted(set(logged) | set(header))
+                         if logged.get(k) != header.get(k))
+        raise DataFileError(f"{path}: the progress log is of another run ({diff}); remove it "
+                            f"or pass another progress_path")
+    stamps = np.zeros(trials, dtype=np.int64)
+    rewards = np.full(trials, np.nan)
+    # the last element is what follows the final newline: empty, or a line cut by a crash
+    for n, line in enumerate(lines[1:-1], start=2):
+        try:
+            tag, k_text, value = line.split(" ")
+            k = int(k_text)
+            if not 0 <= k < trials or tag not in ("s", "r"):
+                raise ValueError(line)
+            if tag == "s":
+                stamps[k] = int(value)
+            elif stamps[k] == 0:
+                raise ValueError(f"a reward for trial {k} that was never sent")
+            else:
+                rewards[k] = float(value)
+        except ValueError as exc:
+            raise DataFileError(f"{path}:{n}: damaged progress record ({exc})") from None
+    return Progress(stamps, rewards)
