@@ -268,7 +268,8 @@ class TargetPublisher(Node):
         resumed = f" (resumed at trial {first})" if self.resumed_at is not None else ""
         self.get_logger().info(
             f"run complete{resumed}: {self.trials - first} trials in {wall:.2f} s "
-            f"({(self.trials - first) / wall:.0f} trials/s), mean reward {np.nanmean(self.rewards):.4f} (phase A "
+            f"({(self.trials - first) / wall:.0f} trials/s), mean reward "
+            f"{np.nanmean(self.rewards):.4f} (phase A "
             f"{np.nanmean(self.rewards[:c]):.4f}, B {np.nanmean(self.rewards[c:]):.4f}), "
             f"{self.resends} re-sends, {int(np.isnan(self.rewards).sum())} unrewarded")
         if self.log is not None:
