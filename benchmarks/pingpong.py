@@ -36,6 +36,10 @@ def main() -> int:
             ex.spin()
         except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
             pass
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
         return 0
     seconds = float(sys.argv[2])
     pub = node.create_publisher(JointState, "ping", QOS)
@@ -60,7 +64,9 @@ def main() -> int:
     start, first = time.monotonic(), count[0]
     while time.monotonic() - start < seconds:
         ex.spin_once(timeout_sec=0.1)
-    print(f"{(count[0] - first) / (time.monotonic() - start):.1f}")
+    print(f"{(count[0] - first) / (time.monotonic() - start):.1f}", flush=True)
+    ex.shutdown()
+    node.destroy_node()
     rclpy.try_shutdown()
     return 0
 

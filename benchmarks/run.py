@@ -152,7 +152,11 @@ def pingpong(seconds: float = 5.0, executor: str = "") -> float:
         return float(out.stdout.split()[-1])
     finally:
         pong.send_signal(2)
-        pong.wait(10)
+        try:
+            pong.wait(10)
+        except subprocess.TimeoutExpired:  # seen once: stuck at exit; it has done its part
+            pong.kill()
+            pong.wait()
 
 
 def scaling(trials_list, runs_list) -> list[tuple[int, int, float]]:
