@@ -285,8 +285,11 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
                 with lock:
                     progress(kind, rule, n)
 
-        simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, out[:, run],
+        # a contiguous (rules, trials) block: one compiled variant of the loop for every run
+        rewards = local.__dict__.setdefault("rewards", np.empty((len(cfg.rules), cfg.trials)))
+        simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, rewards,
                        cfg.layout, cfg.hidden_units, buffers=local.__dict__, progress=report)
+        out[:, run] = rewards
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         inflight: deque[Future] = deque()
