@@ -135,7 +135,8 @@ def simulate(inputs: RunInputs, rule: str, hyper: HyperParameters | None = None,
     lower, upper = _joint_range(ds.kind.n_joints)
     V, W, S = lanes_of(inputs.params, 1)
     rewards = np.empty((1, trials))
-    plan = [(0, rule, hyper)] + [(int(t), r, h or hyper) for t, r, h in sorted(switches)]
+    plan = [(0, rule, hyper)] + [(int(t), r, h or hyper)
+                                 for t, r, h in sorted(switches, key=lambda sw: int(sw[0]))]
     r_hat = np.zeros(1)
     for idx, (start, rule_name, hp) in enumerate(plan):
         stop = plan[idx + 1][0] if idx + 1 < len(plan) else trials
@@ -286,7 +287,9 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
                     progress(kind, rule, n)
 
         # a contiguous (rules, trials) block: one compiled variant of the loop for every run
-        rewards = local.__dict__.setdefault("rewards", np.empty((len(cfg.rules), cfg.trials)))
+        if not hasattr(local, "rewards"):
+            local.rewards = np.empty((len(cfg.rules), cfg.trials))
+        rewards = local.rewards
         simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, rewards,
                        cfg.layout, cfg.hidden_units, buffers=local.__dict__, progress=report)
         out[:, run] = rewards

@@ -50,12 +50,15 @@ class ProgressLog:
         to it. Returns the log and the progress read (None for a new log)."""
         path = Path(path)
         progress = None
-        if path.exists():
+        if path.exists() and path.stat().st_size > 0:
             progress = read_progress(path, header, trials)
+            with open(path, "r+b") as raw:  # drop a line cut by a crash before appending
+                data = raw.read()
+                raw.truncate(data.rfind(b"\n") + 1)
             f = open(path, "a", encoding="utf-8")
-        else:
+        else:  # new, or created by a process that died before writing the header
             path.parent.mkdir(parents=True, exist_ok=True)
-            f = open(path, "x", encoding="utf-8")
+            f = open(path, "w", encoding="utf-8")
             f.write(MAGIC + json.dumps(header, sort_keys=True) + "\n")
             f.flush()
         return cls(path, f), progress

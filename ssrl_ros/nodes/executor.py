@@ -8,8 +8,9 @@ one wait set and the entities' handles for as long as the nodes' entities stay t
 change wakes the executor through its guard condition, and it then rebuilds), and runs the
 callbacks directly.
 
-Scope: plain (non-async) callbacks of subscriptions, timers, services, clients, guard conditions
-and waitables, all in the spinning thread; callback groups are irrelevant with one thread.
+Scope: plain (non-async) callbacks of subscriptions, timers, services, guard conditions and
+waitables, client responses and tasks queued with create_task, all in the spinning thread;
+callback groups are irrelevant with one thread; `shutdown` from the spinning thread.
 `SSRL_EXECUTOR=single` selects rclpy's executor instead (see common.make_executor).
 """
 
@@ -44,7 +45,12 @@ class LeanExecutor(Executor):
     def _build(self) -> None:
         """Collect the nodes' entities, hold their handles, size one wait set for them."""
         self._release()
-        stack = ExitStack()
+        with ExitStack() as stack:  # released again if anything below fails
+            self._enter_entities(stack)
+            self._handles = stack.pop_all()
+
+    def _enter_entities(self, stack: ExitStack) -> None:
+        """Enter every live entity of the nodes into `stack` and size the wait set."""
         subs, timers, clients, services, guards, waitables = [], [], [], [], [], []
         count = NumberOfEntities()
         for node in self.get_nodes():
@@ -73,7 +79,6 @@ class LeanExecutor(Executor):
             + count.num_guard_conditions, len(timers) + count.num_timers,
             len(clients) + count.num_clients, len(services) + count.num_services,
             count.num_events, self._context.handle)
-        self._handles = stack
         self._entities = (subs, timers, clients, services, guards, waitables)
 
     # -- spinning -----------------------------------------------------------------------------
@@ -107,8 +112,17 @@ class LeanExecutor(Executor):
             raise ExternalShutdownException()
         guards_ready = ws.get_ready_entities("guard_condition")
         ready_waitables = [w for w in waitables if w.is_ready(ws)]
+        live = None
         if self._guard.handle.pointer in guards_ready:
-            self._wait_set = None  # entities or nodes changed: rebuild before the next wait
+            # entities or nodes changed: rebuild before the next wait, and skip what is gone
+            self._wait_set = None
+            live = {id(e) for node in self.get_nodes() for group in (
+                node.subscriptions, node.timers, node.clients, node.services, node.guards,
+                node.waitables) for e in group}
+            subs, timers, clients, services, guards = (
+                [e for e in group if id(e) in live]
+                for group in (subs, timers, clients, services, guards))
+            ready_waitables = [w for w in ready_waitables if id(w) in live]
         timers_ready = ws.get_ready_entities("timer")
         for tmr in timers:
             if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
@@ -145,12 +159,30 @@ class LeanExecutor(Executor):
                     srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
         for w in ready_waitables:
             _finish(w.execute(w.take_data()))
+        if self._tasks:
+            self._run_tasks()
+
+    def _run_tasks(self) -> None:
+        """Tasks queued with create_task (rclpy queues one per client response)."""
+        with self._tasks_lock:
+            tasks = list(self._tasks)
+        for task, _, _ in tasks:
+            if not task.executing() and not task.done():
+                task()
+        with self._tasks_lock:
+            self._tasks = [t for t in self._tasks if not t[0].done()]
+
+    def spin_once_until_future_complete(self, future, timeout_sec: Optional[float] = None
+                                        ) -> None:
+        self.spin_once(timeout_sec)
 
     def spin(self) -> None:
         while self._context.ok() and not self._is_shutdown:
             self.spin_once()
 
     def shutdown(self, timeout_sec: Optional[float] = None) -> bool:
+        """Call it from the spinning thread (as run_node does) or after spinning stopped: the
+        handles held for the wait set are released here."""
         self._release()
         return super().shutdown(timeout_sec)
 

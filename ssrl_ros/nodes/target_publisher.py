@@ -142,7 +142,7 @@ class TargetPublisher(Node):
         k = self.k
         now = time.monotonic()
         if not resend:
-            key = self.get_clock().now().nanoseconds
+            key = max(self.get_clock().now().nanoseconds, 1)  # 0 means "never sent" in logs
             if k > 0 and key <= self.stamps[k - 1]:
                 key = int(self.stamps[k - 1]) + 1  # stamps strictly increase
             self.stamps[k] = key
@@ -206,14 +206,16 @@ class TargetPublisher(Node):
     def _on_timer(self) -> None:
         now = time.monotonic()
         if not self.started:
+            if self.k == self.trials:  # no peers needed to finish a completed run
+                self.started = True
+                self.first_sent_at = now
+                self.get_logger().info("the progress log says the run is complete")
+                self._finish()
+                return
             if self.wait_for_peers and not self._peers_ready():
                 return
             self.started = True
             self.first_sent_at = now
-            if self.k == self.trials:
-                self.get_logger().info("the progress log says the run is complete")
-                self._finish()
-                return
             self.get_logger().info(f"peers matched: starting trial {self.k}")
             # a resumed trial that was sent before goes out again with its stamp: a re-send
             self._send(resend=bool(self.stamps[self.k]))

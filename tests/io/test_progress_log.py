@@ -38,6 +38,22 @@ def test_a_line_cut_by_a_crash_is_ignored(tmp_path):
         f.write("s 1 12")  # no newline: the process died mid-write
     p = read_progress(path, HEADER, 5)
     assert p.stamps.tolist() == [7, 0, 0, 0, 0] and p.next_trial == 1
+    # resumed, appended to, and resumed again (the cut line must not swallow the next one)
+    log2, p2 = ProgressLog.open(path, HEADER, 5)
+    assert p2.next_trial == 1
+    log2.sent(1, 13)
+    log2.rewarded(1, 0.25)
+    log2.close()
+    p3 = read_progress(path, HEADER, 5)
+    assert p3.stamps.tolist()[:2] == [7, 13] and p3.next_trial == 2
+
+
+def test_an_empty_file_gets_a_header(tmp_path):
+    path = tmp_path / "p.log"
+    path.write_text("")  # the process died between creating the file and its header
+    log, progress = ProgressLog.open(path, HEADER, 5)
+    log.close()
+    assert progress is None and read_progress(path, HEADER, 5).next_trial == 0
 
 
 def test_a_complete_log(tmp_path):

@@ -52,6 +52,8 @@ def test_subscriptions_timers_services_and_clients_run(ctx):
     future = cli.call_async(GetParameters.Request(names=["answer"]))
     assert spin_until(ex, future.done)
     assert future.result().values[0].integer_value == 42
+    ex.spin_once(timeout_sec=0.05)
+    assert not ex._tasks  # the client's bookkeeping task ran
     # a destroyed timer stops firing; a subscription created while spinning receives
     node.destroy_timer(timer)
     ex.spin_once(timeout_sec=0.05)

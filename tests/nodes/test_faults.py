@@ -212,3 +212,24 @@ def test_target_publisher_refuses_a_progress_log_of_another_run(launch, tmp_path
     assert tp.wait(60) == 2
     text = tp.text()
     assert "error:" in text and "another run" in text and "Traceback" not in text
+
+
+def test_target_publisher_finishes_a_completed_log_without_peers(launch, tmp_path):
+    """Killed after logging the last reward but before writing its results: restarted, it
+    writes them at once, with no learner or reward node running."""
+    import time
+
+    log, out = tmp_path / "progress.log", tmp_path / "rewards.npz"
+    args = dict(trials=2, progress_path=str(log), rewards_out=str(out))
+    first = launch("target_publisher", "3x3", **args)  # writes the header, waits for peers
+    deadline = time.monotonic() + 30
+    while not (log.exists() and log.read_text().endswith("\n")) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    first.proc.send_signal(signal.SIGKILL)
+    first.proc.wait(10)
+    with open(log, "a") as f:
+        f.write("s 0 5\nr 0 0.25\ns 1 9\nr 1 0.75\n")
+    again = launch("target_publisher", "3x3", **args)
+    assert again.wait(60) == 0, again.text()
+    assert "the progress log says the run is complete" in again.text()
+    assert np.load(out)["rewards"].tolist() == [0.25, 0.75]
