@@ -220,6 +220,7 @@ class Network:
         # the same buffers as one-lane views, the shapes the kernels take
         self._lane_buffers = (self._y[:, None], self._eps[..., None], self._o[:, None])
         self.pending = False
+        self.extra: dict = {}  # JSON-serialisable state of the caller, saved with the network
 
     # -- rule -------------------------------------------------------------------------------
     @property
@@ -290,8 +291,8 @@ class Network:
 
     # -- checkpoints ------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        """The complete state: parameters, r_hat, trial count, RNG, rule, hyper-parameters and
-        the pending sample (if any)."""
+        """The complete state: parameters, r_hat, trial count, RNG, rule, hyper-parameters,
+        the pending sample (if any) and `extra` (the learner node's protocol state)."""
         meta = {
             "format": STATE_FORMAT,
             "n_inputs": self.n_inputs,
@@ -303,6 +304,7 @@ class Network:
             "trials": self.trials,
             "pending": self.pending,
             "rng": self.noise.bit_generator.state,
+            "extra": self.extra,
         }
         arrays = {"V": self.params.V, "W": self.params.W, "S": self.params.S}
         if self.pending:
@@ -324,6 +326,7 @@ class Network:
         net.noise.bit_generator.state = meta["rng"]
         net.r_hat = float(meta["r_hat"])
         net.trials = int(meta["trials"])
+        net.extra = dict(meta.get("extra") or {})
         if meta.get("pending"):
             for name in ("x", "z", "y", "eps", "o"):
                 getattr(net, "_" + name)[...] = arrays[name]

@@ -29,7 +29,7 @@ from ..core.task import from_unit
 from ..errors import SsrlError
 from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, BadMessage,
                      DropCounter, check_pose, check_reward, declare, declare_phase_parameters,
-                     no_events, run_node, stamp_key, status_array)
+                     key_to_stamp, no_events, run_node, stamp_key, status_array)
 
 # ROS parameter name -> HyperParameters field
 HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
@@ -95,7 +95,8 @@ class Learner(Node):
             self.net = Network.load(self.checkpoint_path)
             if (self.net.n_inputs, self.net.n_outputs) != (kind.n_inputs, kind.n_joints):
                 raise SsrlError(f"checkpoint {self.checkpoint_path} is for a "
-                                f"{self.net.n_inputs}x{self.net.n_outputs} network, not {kind.name}")
+                                f"{self.net.n_inputs}x{self.net.n_outputs} network, "
+                                f"not {kind.name}")
             self.get_logger().info(f"resumed from {self.checkpoint_path} at trial "
                                    f"{self.net.trials}")
         else:
@@ -113,6 +114,7 @@ class Learner(Node):
         self.answered_resends = 0
         self.dropped = DropCounter(self.get_logger())
         self._q = np.empty(kind.n_joints)
+        self._restore_protocol_state()
 
         self._warm_up()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -254,7 +256,24 @@ class Learner(Node):
 
     def save_checkpoint(self) -> None:
         if self.checkpoint_path:
+            # the protocol state too: a resumed learner answers a re-sent target of its pending
+            # or last trial with the same action instead of learning that trial again
+            self.net.extra = {
+                "pending": _action_record(self.pending_key, self.pending_msg)
+                if self.net.pending else None,
+                "last": _action_record(self.last_key, self.last_msg)}
             self.net.save(self.checkpoint_path)
+
+    def _restore_protocol_state(self) -> None:
+        for slot in ("pending", "last"):
+            record = self.net.extra.get(slot)
+            if record and (slot == "last" or self.net.pending):
+                msg = JointState()
+                msg.header.stamp = key_to_stamp(int(record["key"]))
+                msg.name = self.joint_names
+                msg.position = [float(v) for v in record["position"]]
+                setattr(self, f"{slot}_key", int(record["key"]))
+                setattr(self, f"{slot}_msg", msg)
 
     def close(self) -> None:
         self.save_checkpoint()
@@ -263,6 +282,12 @@ class Learner(Node):
         except Exception:  # noqa: BLE001 - the context may already be shut down
             pass
 
+
+
+def _action_record(key: int | None, msg: JointState | None) -> dict | None:
+    if key is None or msg is None:
+        return None
+    return {"key": int(key), "position": [float(v) for v in msg.position]}
 
 def main(args: list[str] | None = None) -> int:
     return run_node(Learner, args)

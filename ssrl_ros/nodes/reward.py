@@ -103,7 +103,8 @@ class RewardNode(Node):
                 self.repeats += 1
                 self._publish(key, r)  # the learner re-sent it: its reward was lost
             else:
-                self.dropped.drop("action_conflicting", f"a different action for scored stamp {key}")
+                self.dropped.drop("action_conflicting",
+                                  f"a different action for scored stamp {key}")
             return
         target = self.targets.get(key)
         if target is None:

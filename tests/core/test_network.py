@@ -83,3 +83,12 @@ def test_learn_needs_a_pending_action_and_finite_values():
     with pytest.raises(ValueError):
         net.learn(float("inf"))
     assert net.pending  # the rejected reward left the sample pending
+
+
+def test_extra_state_is_saved_with_the_network(tmp_path):
+    net = Network(6, 6, seed=1)
+    net.extra = {"last": {"key": 12345678901234, "position": [0.1, -2.5]}, "pending": None}
+    net.save(tmp_path / "ck.npz")
+    back = Network.load(tmp_path / "ck.npz")
+    assert back.extra == net.extra
+    assert Network(6, 6).extra == {}

@@ -233,3 +233,35 @@ def test_target_publisher_finishes_a_completed_log_without_peers(launch, tmp_pat
     assert again.wait(60) == 0, again.text()
     assert "the progress log says the run is complete" in again.text()
     assert np.load(out)["rewards"].tolist() == [0.25, 0.75]
+
+
+def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
+    """Ctrl-C on all three nodes mid-run (the learner checkpoints on shutdown, the publisher
+    has its progress log), then all three started again: the run completes as if never
+    interrupted, every trial learned exactly once."""
+    from ssrl_ros.core.engine import simulate
+
+    trials, kind, seed = 700, "6x6", 9
+    out = tmp_path / "rewards.npz"
+    tp_args = dict(trials=trials, seed=seed, rewards_out=str(out),
+                   progress_path=str(tmp_path / "progress.log"), max_rate_hz=300.0,
+                   reward_timeout_s=0.3, progress_period_s=0.05)
+    learner_args = dict(seed=seed, checkpoint_path=str(tmp_path / "learner.npz"),
+                        diagnostics_period_s=0.2)
+    nodes = [launch("reward", kind), launch("learner", kind, **learner_args),
+             launch("target_publisher", kind, **tp_args)]
+    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
+                     "trial 250")
+    for n in nodes:
+        n.proc.send_signal(signal.SIGINT)
+    for n in nodes:
+        n.proc.wait(20)
+    assert not out.exists()
+    launch("reward", kind)
+    launch("learner", kind, **learner_args)
+    tp = launch("target_publisher", kind, **tp_args)
+    assert tp.wait(120) == 0, tp.text()
+    assert 250 <= int(np.load(out)["resumed_at"]) < trials
+    np.testing.assert_array_equal(np.load(out)["rewards"],
+                                  simulate(prepare_run(kind, trials, seed, 0), "SSin").rewards)
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
