@@ -189,6 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         overrides["recorder"] = {"output": os.path.abspath(record_path)}
         overrides["target_publisher"]["min_subscribers"] = "2"
+        overrides["target_publisher"]["wait_for_recorder"] = "true"
         nodes.append("recorder")
     commands = {n: node_command(n, params_file, overrides[n]) for n in nodes}
     trials = args.trials or 20000

@@ -13,14 +13,16 @@ import importlib
 import os
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from ..io.mcap_recorder import McapRecorder, qos_yaml
-from .common import QOS, declare, no_events, run_node
+from .common import QOS, declare, no_events, run_node, status_array
 
 DEFAULT_TOPICS = ["target", "target_joints", "action", "reward", "/diagnostics",
                   "/parameter_events"]
+PROTOCOL_TOPICS = ("target", "target_joints", "action", "reward")
 
 
 # Types of the run's own topics: subscribed at once, before any publisher is discovered.
@@ -65,8 +67,13 @@ class Recorder(Node):
         self.failed = False
         self.channels: dict[str, int] = {}
         self.subscribed: set[str] = set()
+        self.subscriptions_by_topic: dict[str, object] = {}
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
+                                              **no_events())
+        self._last_status = 0.0
         self.create_timer(period, self._flush)
         self.create_timer(0.2, self._discover)
+        self.create_timer(0.1, self._announce)
         self._discover()
         self.get_logger().info(f"recording {', '.join(self.topics)} to {self.output}")
 
@@ -87,11 +94,31 @@ class Recorder(Node):
             cls = message_class(type_name)
             qos = QOS if name not in ("/diagnostics", "/parameter_events") else QoSProfile(
                 depth=1000)
-            self.create_subscription(
+            self.subscriptions_by_topic[name] = self.create_subscription(
                 cls, name, lambda data, info, n=name, t=type_name: self._on_message(n, t, data,
                                                                                     info),
                 qos, raw=True, **no_events())
             self.subscribed.add(name)
+
+    def ready(self) -> bool:
+        """Every protocol topic's subscription has matched a publisher: from now on nothing of
+        a trial is missed (the target publisher waits for this with wait_for_recorder)."""
+        for topic in PROTOCOL_TOPICS:
+            sub = self.subscriptions_by_topic.get(self._resolve(topic))
+            if sub is None or sub.get_publisher_count() == 0:
+                return False
+        return True
+
+    def _announce(self) -> None:
+        """The recorder's status on /diagnostics: every 0.1 s until ready, then every 1 s."""
+        now = time.monotonic()
+        ready = self.ready()
+        if ready and now - self._last_status < 1.0:
+            return
+        self._last_status = now
+        self.pub_diag.publish(status_array(self, "recorder", "ready" if ready else "matching",
+                                           {"ready": str(ready).lower(),
+                                            "messages": self.rec.messages}))
 
     def _channel(self, topic: str, type_name: str) -> int:
         cid = self.channels.get(topic)

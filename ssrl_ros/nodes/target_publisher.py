@@ -67,6 +67,9 @@ class TargetPublisher(Node):
         self.progress_period = declare(self, "progress_period_s", 0.5,
                                        "Period of the progress status on /diagnostics",
                                        float_range=(0.01, 3600.0))
+        self.wait_for_recorder = declare(self, "wait_for_recorder", False,
+                                         "Also hold trial 0 until a recorder says it has "
+                                         "matched every protocol topic", read_only=True)
         progress_path = declare(self, "progress_path", "",
                                 "Log every trial's stamp and reward here; started with an "
                                 "existing log of the same run, resume it (after a crash)",
@@ -116,6 +119,10 @@ class TargetPublisher(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
                                              **no_events())
         self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, **no_events())
+        self.recorder_ready = not self.wait_for_recorder
+        self._diag_sub = self.create_subscription(
+            DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, 10,
+            **no_events()) if self.wait_for_recorder else None
         self.timer = self.create_timer(0.005, self._on_timer)
         self.get_logger().info(
             f"{kind.name}, seed {seed} run {run}: {trials} trials, phases {layout.name} "
@@ -133,8 +140,18 @@ class TargetPublisher(Node):
         return SetParametersResult(successful=True)
 
     # -- the protocol -----------------------------------------------------------------------
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "ssrl_ros/recorder" and any(
+                    kv.key == "ready" and kv.value == "true" for kv in st.values):
+                self.recorder_ready = True
+                self.destroy_subscription(self._diag_sub)  # not needed any more
+                self._diag_sub = None
+                return
+
     def _peers_ready(self) -> bool:
-        return (self.pub_target.get_subscription_count() >= self.min_subscribers
+        return (self.recorder_ready
+                and self.pub_target.get_subscription_count() >= self.min_subscribers
                 and self.pub_joints.get_subscription_count() >= self.min_subscribers
                 and self.count_publishers(TOPIC_REWARD) > 0)
 
