@@ -202,6 +202,7 @@ class Network:
                                                 self.n_outputs, self.hidden_units)
         self.noise = generator(seeds.noise)
         self.rule = rule
+        self._forward, self._update = lane_kernels(1)
         self._views_key: tuple | None = None
         self.hyper = hyper or HyperParameters()
         self.r_hat = 0.0
@@ -258,9 +259,8 @@ class Network:
         self._x[:] = x
         self._z[:] = self.noise.standard_normal(self._z.shape)
         V, W, S = self._lane_params()
-        forward, _ = lane_kernels(1)
         y, eps, o = self._lane_buffers
-        forward(self._x, V, W, S, self._z, self.hyper.lam, self._u, y, eps, o)
+        self._forward(self._x, V, W, S, self._z, self.hyper.lam, self._u, y, eps, o)
         self.pending = True
         return self._o.copy()
 
@@ -275,9 +275,8 @@ class Network:
         a = r - self.r_hat
         self._a[0] = a
         V, W, S = self._lane_params()
-        _, update = lane_kernels(1)
         y, eps, _ = self._lane_buffers
-        update(self._x, V, W, S, self._z, eps, y, self._a,
+        self._update(self._x, V, W, S, self._z, eps, y, self._a,
                hp.lam, hp.eta_w, hp.eta_sigma, hp.eta_hidden, hp.c_sigma, *self._rule_lanes,
                self._e, self._delta)
         self.r_hat = expected_reward_next(self.r_hat, r, hp.discount)

@@ -283,11 +283,11 @@ class Learner(Node):
             pass
 
 
-
 def _action_record(key: int | None, msg: JointState | None) -> dict | None:
     if key is None or msg is None:
         return None
     return {"key": int(key), "position": [float(v) for v in msg.position]}
+
 
 def main(args: list[str] | None = None) -> int:
     return run_node(Learner, args)

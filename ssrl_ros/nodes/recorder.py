@@ -66,7 +66,6 @@ class Recorder(Node):
         self.rec = McapRecorder(self.output).start()
         self.failed = False
         self.channels: dict[str, int] = {}
-        self.subscribed: set[str] = set()
         self.subscriptions_by_topic: dict[str, object] = {}
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
                                               **no_events())
@@ -82,13 +81,13 @@ class Recorder(Node):
 
     def _discover(self) -> None:
         """Subscribe to each wanted topic once its type is known from the graph."""
-        if len(self.subscribed) == len(self.topics):
+        if len(self.subscriptions_by_topic) == len(self.topics):
             return
         known = {self._resolve(t): [ty] for t, ty in KNOWN_TYPES.items()}
         known.update(dict(self.get_topic_names_and_types()))
         for topic in self.topics:
             name = self._resolve(topic)
-            if name in self.subscribed or name not in known:
+            if name in self.subscriptions_by_topic or name not in known:
                 continue
             type_name = known[name][0]
             cls = message_class(type_name)
@@ -98,7 +97,6 @@ class Recorder(Node):
                 cls, name, lambda data, info, n=name, t=type_name: self._on_message(n, t, data,
                                                                                     info),
                 qos, raw=True, **no_events())
-            self.subscribed.add(name)
 
     def ready(self) -> bool:
         """Every protocol topic's subscription has matched a publisher: from now on nothing of

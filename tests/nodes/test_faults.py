@@ -11,6 +11,18 @@ from ssrl_ros.core.robot import puma560
 from ssrl_ros.core.task import from_unit, joint_reward
 
 
+# a paced target publisher with a short re-send timeout and frequent progress
+PACED = dict(max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
+
+
+def kill_at(probe, node, trial):
+    """SIGKILL `node` once the target publisher reports `trial`."""
+    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= trial, 60,
+                     f"trial {trial}")
+    node.proc.send_signal(signal.SIGKILL)
+    node.proc.wait(10)
+
+
 def continue_offline(ck, data, start, trials):
     """Rewards of the checkpointed network fed trials start.. (the learner node's loop)."""
     net = Network.load(ck)
@@ -33,11 +45,8 @@ def test_learner_killed_and_resumed_from_its_checkpoint(launch, probe, tmp_path)
     launch("reward", kind)
     learner = launch("learner", kind, **learner_args)
     tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
-                max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
-    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 300, 60,
-                     "trial 300")
-    learner.proc.send_signal(signal.SIGKILL)
-    learner.proc.wait(10)
+                **PACED)
+    kill_at(probe, learner, 300)
     probe.spin_for(0.1)
     seen_at_kill = int(probe.get("target_publisher", "trial"))
     saved = tmp_path / "at_kill.npz"
@@ -159,11 +168,8 @@ def test_reward_node_killed_and_restarted(launch, probe, tmp_path):
     reward = launch("reward", kind)
     launch("learner", kind, seed=seed, diagnostics_period_s=0.2)
     tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
-                max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
-    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
-                     "trial 250")
-    reward.proc.send_signal(signal.SIGKILL)
-    reward.proc.wait(10)
+                **PACED)
+    kill_at(probe, reward, 250)
     probe.spin_for(0.5)
     launch("reward", kind)
     assert tp.wait(120) == 0, tp.text()
@@ -184,14 +190,11 @@ def test_target_publisher_killed_and_restarted(launch, probe, tmp_path):
     out = tmp_path / "rewards.npz"
     log = tmp_path / "progress.log"
     tp_args = dict(trials=trials, seed=seed, rewards_out=str(out), progress_path=str(log),
-                   max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
+                   **PACED)
     launch("reward", kind)
     launch("learner", kind, seed=seed, diagnostics_period_s=0.2)
     tp = launch("target_publisher", kind, **tp_args)
-    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
-                     "trial 250")
-    tp.proc.send_signal(signal.SIGKILL)
-    tp.proc.wait(10)
+    kill_at(probe, tp, 250)
     assert not out.exists()
     probe.spin_for(0.3)
     restarted = launch("target_publisher", kind, **tp_args)
@@ -244,8 +247,7 @@ def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
     trials, kind, seed = 700, "6x6", 9
     out = tmp_path / "rewards.npz"
     tp_args = dict(trials=trials, seed=seed, rewards_out=str(out),
-                   progress_path=str(tmp_path / "progress.log"), max_rate_hz=300.0,
-                   reward_timeout_s=0.3, progress_period_s=0.05)
+                   progress_path=str(tmp_path / "progress.log"), **PACED)
     learner_args = dict(seed=seed, checkpoint_path=str(tmp_path / "learner.npz"),
                         diagnostics_period_s=0.2)
     nodes = [launch("reward", kind), launch("learner", kind, **learner_args),
