@@ -5,9 +5,12 @@ trials, phases). Then, per trial k, `s k stamp` is written *before* trial k is f
 `r k reward` when its reward arrives. Every line is flushed to the OS at once, so a killed
 process (SIGKILL) loses nothing; a line cut short by a crash is ignored on reading.
 
-On resume the first trial without a reward is re-sent with its logged stamp (if it was sent),
-so the learner either answers it as a re-send (pending or last action, no second update) or
-learns it for the first time; no trial is learned twice and none is skipped.
+On resume the publisher first re-sends the last rewarded trial (its reward is kept from the
+log): a learner stopped at the same moment may not have received that reward yet (it learns it
+now) or may be a trial ahead of the log (it answers with the action it kept). Then the first
+trial without a reward goes out with its logged stamp (if it was sent), so the learner either
+answers it as a re-send (no second update) or learns it for the first time; no trial is learned
+twice and none is skipped.
 """
 
 from __future__ import annotations

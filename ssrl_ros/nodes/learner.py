@@ -2,8 +2,9 @@
 
 On a new `target` it encodes the pose exactly as the batch engine does, samples an action, and
 publishes it on `action` (radians, header.stamp = the target's). On the `reward` of that stamp it
-learns. A re-sent target is answered with the same action (no new sample, no second update); a
-reward that matches no pending action is dropped and counted. `rule`, the rates, lambda, c_sigma
+learns. A re-sent target of the pending trial or of one of the last `ANSWERED` learned trials is
+answered with the same action (no new sample, no second update); a reward that matches no
+pending action is dropped and counted. `rule`, the rates, lambda, c_sigma
 and the discount can be changed at run time: the change takes effect from the next trial and
 keeps V, W, Sigma and r_hat.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -34,6 +36,9 @@ from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_T
 # ROS parameter name -> HyperParameters field
 HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
                     "eta_hidden": "eta_hidden", "discount": "discount", "c_sigma": "c_sigma"}
+# learned trials whose actions are kept (and checkpointed) to answer their re-sent targets; a
+# resumed target publisher re-sends the last trial it saw rewarded, which may be one before ours
+ANSWERED = 4
 
 
 class Learner(Node):
@@ -107,8 +112,7 @@ class Learner(Node):
         self.rule_since = 0
         self.pending_key: int | None = None
         self.pending_msg: JointState | None = None
-        self.last_key: int | None = None
-        self.last_msg: JointState | None = None
+        self.answered: OrderedDict[int, JointState] = OrderedDict()  # learned trials, oldest first
         self.held = None  # a newer target waiting for the pending action's reward
         self.held_since = 0.0
         self.answered_resends = 0
@@ -186,11 +190,11 @@ class Learner(Node):
             self.answered_resends += 1
             self.pub_action.publish(self.pending_msg)  # the same action: no new sample
             return
-        if key == self.last_key:
+        if key in self.answered:
             self.answered_resends += 1
-            self.pub_action.publish(self.last_msg)  # its reward was lost on the way back
+            self.pub_action.publish(self.answered[key])  # its reward was lost on the way back
             return
-        if self.last_key is not None and key < self.last_key:
+        if self.answered and key < next(reversed(self.answered)):
             self.dropped.drop("target_stale", f"stamp {key} is older than the last trial")
             return
         if self.pending_key is not None:
@@ -224,7 +228,9 @@ class Learner(Node):
             self.dropped.drop("reward_unmatched", f"no pending action has stamp {key}")
             return
         self.net.learn(r)
-        self.last_key, self.last_msg = self.pending_key, self.pending_msg
+        self.answered[self.pending_key] = self.pending_msg
+        if len(self.answered) > ANSWERED:
+            self.answered.popitem(last=False)
         self.pending_key = self.pending_msg = None
         t = self.net.trials
         if t % self.diag_every == 0:
@@ -261,19 +267,25 @@ class Learner(Node):
             self.net.extra = {
                 "pending": _action_record(self.pending_key, self.pending_msg)
                 if self.net.pending else None,
-                "last": _action_record(self.last_key, self.last_msg)}
+                "answered": [_action_record(k, m) for k, m in self.answered.items()]}
             self.net.save(self.checkpoint_path)
 
     def _restore_protocol_state(self) -> None:
-        for slot in ("pending", "last"):
-            record = self.net.extra.get(slot)
-            if record and (slot == "last" or self.net.pending):
-                msg = JointState()
-                msg.header.stamp = key_to_stamp(int(record["key"]))
-                msg.name = self.joint_names
-                msg.position = [float(v) for v in record["position"]]
-                setattr(self, f"{slot}_key", int(record["key"]))
-                setattr(self, f"{slot}_msg", msg)
+        extra = self.net.extra
+        # "last": one learned trial, as checkpoints of an earlier version kept it
+        for record in extra.get("answered", [extra.get("last")]):
+            if record:
+                self.answered[int(record["key"])] = self._action_msg(record)
+        if self.net.pending and extra.get("pending"):
+            self.pending_key = int(extra["pending"]["key"])
+            self.pending_msg = self._action_msg(extra["pending"])
+
+    def _action_msg(self, record: dict) -> JointState:
+        msg = JointState()
+        msg.header.stamp = key_to_stamp(int(record["key"]))
+        msg.name = self.joint_names
+        msg.position = [float(v) for v in record["position"]]
+        return msg
 
     def close(self) -> None:
         self.save_checkpoint()

@@ -101,6 +101,7 @@ class TargetPublisher(Node):
         self.done = Future()
         self.log = None
         self.resumed_at = None
+        self.syncing = False  # re-sending the last rewarded trial of a resumed run
         if progress_path:
             if self.open_loop_hz > 0:
                 raise SsrlError("progress_path needs the lockstep protocol (not open loop)")
@@ -112,6 +113,11 @@ class TargetPublisher(Node):
                 self.stamps[:], self.rewards[:] = progress.stamps, progress.rewards
                 self.k = self.resumed_at = progress.next_trial
                 self.get_logger().info(f"resuming from {progress_path} at trial {self.k}")
+                if 0 < self.k < trials:
+                    # A learner stopped with it can have missed that reward (still pending) or
+                    # be one trial ahead of the log: re-sent first, it re-synchronises both.
+                    self.k -= 1
+                    self.syncing = True
 
         self.pub_joints = self.create_publisher(JointState, TOPIC_TARGET_JOINTS, QOS,
                                                 **no_events())
@@ -202,9 +208,17 @@ class TargetPublisher(Node):
         if not self.waiting or stamp_key(msg.header.stamp) != int(self.stamps[self.k]):
             self.dropped.drop("stale_reward")  # a duplicate or a reward for an earlier trial
             return
-        self.rewards[self.k] = r
-        if self.log is not None:
-            self.log.rewarded(self.k, r)
+        if self.syncing:  # its reward is in the log already
+            self.syncing = False
+            if r != self.rewards[self.k]:
+                self.get_logger().warn(
+                    f"trial {self.k} re-sent on resume got reward {r!r}, the progress log has "
+                    f"{self.rewards[self.k]!r}: the learner did not resume from the state that "
+                    "answered it; keeping the logged reward")
+        else:
+            self.rewards[self.k] = r
+            if self.log is not None:
+                self.log.rewarded(self.k, r)
         self.k += 1
         self.waiting = False
         tenth = self.trials // 10
@@ -218,7 +232,11 @@ class TargetPublisher(Node):
             self.next_allowed = self.sent_at + 1.0 / self.max_rate
             if time.monotonic() < self.next_allowed:
                 return  # the timer sends it
-        self._send(resend=False)
+        self._send_next()
+
+    def _send_next(self) -> None:
+        # a resumed trial that was sent before goes out again with its stamp: a re-send
+        self._send(resend=bool(self.stamps[self.k]))
 
     def _on_timer(self) -> None:
         now = time.monotonic()
@@ -234,8 +252,7 @@ class TargetPublisher(Node):
             self.started = True
             self.first_sent_at = now
             self.get_logger().info(f"peers matched: starting trial {self.k}")
-            # a resumed trial that was sent before goes out again with its stamp: a re-send
-            self._send(resend=bool(self.stamps[self.k]))
+            self._send_next()
             return
         if self.done.done():
             return
@@ -253,7 +270,7 @@ class TargetPublisher(Node):
                                    "re-sending it")
             self._send(resend=True)
         elif not self.waiting and now >= self.next_allowed:
-            self._send(resend=False)
+            self._send_next()
         if now - self._last_progress >= self.progress_period:
             self._publish_progress(now)
 

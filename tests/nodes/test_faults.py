@@ -2,14 +2,15 @@
 
 import shutil
 import signal
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ssrl_ros.core.engine import prepare_run
 from ssrl_ros.core.network import Network
 from ssrl_ros.core.robot import puma560
 from ssrl_ros.core.task import from_unit, joint_reward
-
 
 # a paced target publisher with a short re-send timeout and frequent progress
 PACED = dict(max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
@@ -21,6 +22,29 @@ def kill_at(probe, node, trial):
                      f"trial {trial}")
     node.proc.send_signal(signal.SIGKILL)
     node.proc.wait(10)
+
+
+def interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args):
+    """Ctrl-C on `nodes`, then reward node, learner and target publisher started again: the
+    run completes from where it was (trial >= 250) with the batch engine's rewards bit for bit
+    and one update per trial. Returns the restarted target publisher."""
+    from ssrl_ros.core.engine import simulate
+
+    for n in nodes:
+        n.proc.send_signal(signal.SIGINT)
+    for n in nodes:
+        n.proc.wait(20)
+    out, trials, seed = Path(tp_args["rewards_out"]), tp_args["trials"], tp_args["seed"]
+    assert not out.exists()
+    launch("reward", kind)
+    launch("learner", kind, **learner_args)
+    tp = launch("target_publisher", kind, **tp_args)
+    assert tp.wait(120) == 0, tp.text()
+    assert 250 <= int(np.load(out)["resumed_at"]) < trials
+    np.testing.assert_array_equal(np.load(out)["rewards"],
+                                  simulate(prepare_run(kind, trials, seed, 0), "SSin").rewards)
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
+    return tp
 
 
 def continue_offline(ck, data, start, trials):
@@ -180,6 +204,51 @@ def test_reward_node_killed_and_restarted(launch, probe, tmp_path):
     probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
 
 
+@pytest.mark.parametrize("misses", ["learner", "target_publisher"])
+def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, tmp_path, misses):
+    """The race of a Ctrl-C on the whole graph, made deterministic: the last reward reached
+    only one of the learner (its checkpoint then still has that trial pending) and the target
+    publisher (its log is then a trial behind the learner). Restarted, the run completes as if
+    never interrupted."""
+    import os
+    import subprocess
+    import sys
+
+    from .conftest import REPO
+
+    trials, kind, seed = 600, "6x6", 11
+    out = tmp_path / "rewards.npz"
+    tp_args = dict(trials=trials, seed=seed, rewards_out=str(out),
+                   progress_path=str(tmp_path / "progress.log"), **PACED)
+    learner_args = dict(seed=seed, checkpoint_path=str(tmp_path / "learner.npz"),
+                        diagnostics_period_s=0.2)
+    # the reward node writes raw/reward; one side reads it directly, the other through a relay
+    relay = subprocess.Popen(
+        [sys.executable, str(REPO / "tests/nodes/lossy_relay.py"), "0", "1",
+         "reward:sensor_msgs/msg/JointState"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, env=dict(os.environ))
+    direct = {"reward": "raw/reward"}
+    nodes = [launch("reward", kind, remap=direct),
+             launch("learner", kind, remap=direct if misses != "learner" else None,
+                    reward_wait_s=600.0, **learner_args),
+             launch("target_publisher", kind, remap=direct if misses == "learner" else None,
+                    **tp_args)]
+    kill_at(probe, NodeLike(relay), 250)
+    # stuck: the side behind the dead relay never gets the reward, the publisher re-sends
+    probe.spin_until(lambda: int(probe.get("target_publisher", "resends", 0)) >= 2, 30,
+                     "re-sends")
+    tp = interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args)
+    assert int(probe.get("learner", "dropped_abandoned_action", 0)) == 0
+    assert "re-sent on resume got reward" not in tp.text()
+
+
+class NodeLike:
+    """A plain subprocess where a test helper expects a launched node."""
+
+    def __init__(self, proc) -> None:
+        self.proc = proc
+
+
 def test_target_publisher_killed_and_restarted(launch, probe, tmp_path):
     """The restarted trial clock resumes from its progress log: the run completes, no trial is
     learned twice or skipped (the rewards equal the batch engine's bit for bit), and the
@@ -242,7 +311,6 @@ def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
     """Ctrl-C on all three nodes mid-run (the learner checkpoints on shutdown, the publisher
     has its progress log), then all three started again: the run completes as if never
     interrupted, every trial learned exactly once."""
-    from ssrl_ros.core.engine import simulate
 
     trials, kind, seed = 700, "6x6", 9
     out = tmp_path / "rewards.npz"
@@ -254,16 +322,4 @@ def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
              launch("target_publisher", kind, **tp_args)]
     probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
                      "trial 250")
-    for n in nodes:
-        n.proc.send_signal(signal.SIGINT)
-    for n in nodes:
-        n.proc.wait(20)
-    assert not out.exists()
-    launch("reward", kind)
-    launch("learner", kind, **learner_args)
-    tp = launch("target_publisher", kind, **tp_args)
-    assert tp.wait(120) == 0, tp.text()
-    assert 250 <= int(np.load(out)["resumed_at"]) < trials
-    np.testing.assert_array_equal(np.load(out)["rewards"],
-                                  simulate(prepare_run(kind, trials, seed, 0), "SSin").rewards)
-    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
+    interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args)
