@@ -1,0 +1,155 @@
+"""CDR (XCDR1, as ROS 2 puts it on the wire) for the protocol's two message types, without
+ROS: `sensor_msgs/JointState` and `geometry_msgs/PoseStamped`.
+
+The nodes take and publish serialized messages and use these codecs instead of rclpy's message
+objects: in the lockstep graph the conversion to and from Python message objects costs about a
+third of the throughput (benchmarks/skeleton.py, typed vs raw). Decoding reads only what the
+protocol needs and checks every length against the buffer; a buffer that is not a valid message
+raises `CdrError`. Big- and little-endian plain CDR are read; any other representation (XCDR2)
+raises `UnsupportedRepresentation`, so the caller can fall back to a general deserializer.
+Alignment is relative to the payload, after the 4-byte encapsulation header; padding is
+written as zeros and never read.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple, Sequence
+
+from ..errors import SsrlError
+
+CDR_BE, CDR_LE = b"\x00\x00", b"\x00\x01"
+_ENCAPSULATION = CDR_LE + b"\x00\x00"
+_NO_FRAME = struct.pack("<I", 1) + b"\x00\x00\x00\x00"  # frame_id "": length 1 (NUL), pad
+
+
+class CdrError(SsrlError, ValueError):
+    """A buffer that is not a valid serialized message of the expected type."""
+
+
+class UnsupportedRepresentation(CdrError):
+    """A valid-looking buffer in a representation these codecs do not read (e.g. XCDR2)."""
+
+
+class JointStateData(NamedTuple):
+    key: int  # header stamp in nanoseconds
+    name: list[str]
+    position: tuple[float, ...]
+
+
+class PoseData(NamedTuple):
+    key: int
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]  # x, y, z, w
+
+
+def stamp_key_of(sec: int, nanosec: int) -> int:
+    return sec * 1_000_000_000 + nanosec
+
+
+class _Reader:
+    __slots__ = ("buf", "pos", "end")
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 4:
+            raise CdrError(f"{len(data)} bytes: too short for a serialized message")
+        rep = bytes(data[:2])
+        if rep == CDR_LE:
+            self.end = "<"
+        elif rep == CDR_BE:
+            self.end = ">"
+        else:
+            raise UnsupportedRepresentation(f"representation 0x{rep.hex()} is not plain CDR")
+        self.buf = memoryview(data)[4:]
+        self.pos = 0
+
+    def _take(self, fmt: str, size: int, align: int) -> tuple:
+        self.pos += -self.pos % align
+        if self.pos + size > len(self.buf):
+            raise CdrError("the message ends early")
+        out = struct.unpack_from(self.end + fmt, self.buf, self.pos)
+        self.pos += size
+        return out
+
+    def header_key(self) -> int:
+        sec, nanosec = self._take("iI", 8, 4)
+        self.string()  # frame_id
+        return stamp_key_of(sec, nanosec)
+
+    def count(self) -> int:
+        (n,) = self._take("I", 4, 4)
+        if n > len(self.buf):  # each element takes at least one byte
+            raise CdrError(f"a sequence of {n} elements in a {len(self.buf)}-byte message")
+        return n
+
+    def string(self) -> str:
+        n = self.count()
+        if n == 0 or self.pos + n > len(self.buf):
+            raise CdrError("a string without its terminating NUL or past the end")
+        raw = bytes(self.buf[self.pos: self.pos + n - 1])
+        self.pos += n
+        try:
+            return raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise CdrError(f"a string that is not UTF-8 ({exc.reason})") from None
+
+    def doubles(self, n: int) -> tuple[float, ...]:
+        return self._take(f"{n}d", 8 * n, 8 if n else 1)
+
+
+def decode_joint_state(data: bytes) -> JointStateData:
+    """Stamp, names and positions of a serialized JointState (velocity and effort not read)."""
+    r = _Reader(data)
+    key = r.header_key()
+    names = [r.string() for _ in range(r.count())]
+    position = r.doubles(r.count())
+    return JointStateData(key, names, position)
+
+
+def decode_pose_stamped(data: bytes) -> PoseData:
+    r = _Reader(data)
+    key = r.header_key()
+    values = r.doubles(7)
+    return PoseData(key, values[:3], values[3:])
+
+
+def _string(s: str, offset: int) -> bytes:
+    """A CDR string starting at payload offset `offset` (4-aligned), padded to 4."""
+    raw = s.encode("utf-8") + b"\x00"
+    out = struct.pack("<I", len(raw)) + raw
+    return out + b"\x00" * (-(offset + len(out)) % 4)
+
+
+class JointStateEncoder:
+    """Serialized JointStates with fixed names (and no frame_id, velocity or effort), e.g.
+    `JointStateEncoder(["reward"]).encode(key, [0.5])`; the names part is built once."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        body = struct.pack("<I", len(self.names))
+        offset = 8 + len(_NO_FRAME) + 4  # payload offset after stamp, frame_id, name count
+        for n in self.names:
+            s = _string(n, offset)
+            body += s
+            offset += len(s)
+        self._names = body
+        self._after_names = offset  # the position count goes here (4-aligned)
+
+    def encode(self, key: int, position: Sequence[float]) -> bytes:
+        n = len(position)
+        pad = b"\x00" * (-(self._after_names + 4) % 8) if n else b""
+        sec, nanosec = divmod(int(key), 1_000_000_000)
+        return b"".join((_ENCAPSULATION, struct.pack("<iI", sec, nanosec), _NO_FRAME,
+                         self._names, struct.pack("<I", n), pad,
+                         struct.pack(f"<{n}d", *position),
+                         struct.pack("<II", 0, 0)))  # empty velocity and effort
+
+
+def encode_pose_stamped(key: int, frame_id: str, position: Sequence[float],
+                        orientation: Sequence[float]) -> bytes:
+    """A serialized PoseStamped; orientation as x, y, z, w."""
+    frame = _string(frame_id, 8)
+    pad = b"\x00" * (-(8 + len(frame)) % 8)
+    sec, nanosec = divmod(int(key), 1_000_000_000)
+    return b"".join((_ENCAPSULATION, struct.pack("<iI", sec, nanosec), frame, pad,
+                     struct.pack("<7d", *position, *orientation)))

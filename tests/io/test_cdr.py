@@ -1,0 +1,114 @@
+"""The protocol's CDR codecs against rclpy's own (Fast DDS) serializer, both directions, and on
+broken buffers."""
+
+import math
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ssrl_ros.io.cdr import (CdrError, JointStateEncoder, UnsupportedRepresentation,
+                             decode_joint_state, decode_pose_stamped, encode_pose_stamped)
+
+serialization = pytest.importorskip("rclpy.serialization")
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
+# ROS strings are C strings (no NUL) in UTF-8 (no lone surrogates)
+TEXT = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)),
+               max_size=12)
+NAMES = st.lists(TEXT, max_size=7)
+KEYS = st.integers(0, 2**31 * 1_000_000_000 - 1)
+
+
+def same(a, b) -> bool:
+    return len(a) == len(b) and all(x == y or (math.isnan(x) and math.isnan(y))
+                                    for x, y in zip(a, b))
+
+
+def joint_state(key, names, position, frame="", velocity=(), effort=()):
+    m = JointState(name=names, position=position, velocity=list(velocity), effort=list(effort))
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(key, 1_000_000_000)
+    m.header.frame_id = frame
+    return m
+
+
+@settings(max_examples=200, deadline=None)
+@given(KEYS, NAMES, st.lists(FLOATS, max_size=7))
+def test_encoded_joint_state_reads_back_with_rclpy(key, names, position):
+    m = serialization.deserialize_message(JointStateEncoder(names).encode(key, position),
+                                          JointState)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == divmod(key, 1_000_000_000)
+    assert m.header.frame_id == "" and list(m.name) == names
+    assert same(list(m.position), position) and not m.velocity and not m.effort
+
+
+@settings(max_examples=200, deadline=None)
+@given(KEYS, NAMES, st.lists(FLOATS, max_size=7), TEXT,
+       st.lists(FLOATS, max_size=3), st.lists(FLOATS, max_size=3))
+def test_rclpy_joint_state_decodes(key, names, position, frame, velocity, effort):
+    d = decode_joint_state(serialization.serialize_message(
+        joint_state(key, names, position, frame, velocity, effort)))
+    assert d.key == key and d.name == names and same(d.position, position)
+
+
+@settings(max_examples=200, deadline=None)
+@given(KEYS, TEXT, st.lists(FLOATS, min_size=7, max_size=7))
+def test_pose_stamped_both_ways(key, frame, v):
+    m = serialization.deserialize_message(encode_pose_stamped(key, frame, v[:3], v[3:]),
+                                          PoseStamped)
+    p, o = m.pose.position, m.pose.orientation
+    assert m.header.frame_id == frame
+    assert same([p.x, p.y, p.z, o.x, o.y, o.z, o.w], v)
+    d = decode_pose_stamped(serialization.serialize_message(m))
+    assert d.key == key and same(d.position + d.orientation, v)
+
+
+def test_a_known_buffer():
+    """Hand-computed bytes: stamp (5 s, 7 ns), frame_id "", names ["a"], position [0.5]. Payload
+    offsets: stamp 0-8, frame_id 8-16, name count 16, "a" 20-28, position count 28, 0.5 at 32."""
+    data = JointStateEncoder(["a"]).encode(5_000_000_007, [0.5])
+    assert data == (b"\x00\x01\x00\x00" + struct.pack("<iI", 5, 7) + struct.pack("<I", 1)
+                    + b"\x00\x00\x00\x00" + struct.pack("<I", 1) + struct.pack("<I", 2) + b"a\x00"
+                    + b"\x00\x00" + struct.pack("<I", 1) + struct.pack("<d", 0.5)  # at 32: aligned
+                    + struct.pack("<II", 0, 0))
+
+
+def test_big_endian_is_read():
+    payload = (struct.pack(">iI", 5, 7) + struct.pack(">I", 1) + b"\x00\x00\x00\x00"
+               + struct.pack(">I", 1) + struct.pack(">I", 2) + b"a\x00\x00\x00"
+               + struct.pack(">I", 2) + struct.pack(">2d", 1.5, -2.0))
+    d = decode_joint_state(b"\x00\x00\x00\x00" + payload)
+    assert d == (5_000_000_007, ["a"], (1.5, -2.0))
+
+
+def test_other_representations_are_reported_as_such():
+    data = bytearray(JointStateEncoder(["a"]).encode(1, [0.5]))
+    data[1] = 0x07  # XCDR2
+    with pytest.raises(UnsupportedRepresentation):
+        decode_joint_state(bytes(data))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=120))
+def test_random_bytes_decode_or_raise_cdr_error(data):
+    for decode in (decode_joint_state, decode_pose_stamped):
+        try:
+            decode(b"\x00\x01\x00\x00" + data)
+        except CdrError as exc:
+            assert str(exc)
+
+
+def test_every_truncation_raises_or_reads_the_whole_message():
+    m = joint_state(1_000_000_002, ["waist", "shoulder"], [0.25, -1.0], "base_link",
+                    velocity=[3.0])
+    full = serialization.serialize_message(m)
+    for cut in range(len(full)):
+        try:
+            d = decode_joint_state(full[:cut])
+        except CdrError:
+            continue
+        # velocity and effort are not read: a cut inside them leaves the values intact
+        assert d == (1_000_000_002, ["waist", "shoulder"], (0.25, -1.0)), cut
