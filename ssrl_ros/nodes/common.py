@@ -25,6 +25,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..io import cdr
+
 TOPIC_TARGET = "target"
 TOPIC_TARGET_JOINTS = "target_joints"
 TOPIC_ACTION = "action"
@@ -72,41 +74,98 @@ def key_to_stamp(key: int) -> Time:
     return Time(sec=key // 1_000_000_000, nanosec=key % 1_000_000_000)
 
 
+def _pose_values(pos: Sequence[float], quat: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    if not all(math.isfinite(v) for v in (*pos, *quat)):
+        raise BadMessage("non_finite", "pose has NaN or infinite values")
+    if max(abs(v) for v in pos) > 100.0:
+        raise BadMessage("out_of_range", f"position {list(pos)} is far outside the arm's reach")
+    norm = math.hypot(*quat)
+    if abs(norm - 1.0) > 1e-6:
+        raise BadMessage("out_of_range", f"orientation is not a unit quaternion (|q| = {norm})")
+    return np.array(pos, dtype=np.float64), np.array(quat, dtype=np.float64)
+
+
+def _joint_values(got: Sequence[str], position: Sequence[float],
+                  names: Sequence[str]) -> np.ndarray:
+    if list(got) != list(names):
+        raise BadMessage("wrong_names", f"joint names {list(got)} != {list(names)}")
+    if len(position) != len(names):
+        raise BadMessage("wrong_length", f"{len(position)} positions for {len(names)} joints")
+    if not all(math.isfinite(v) for v in position):
+        raise BadMessage("non_finite", "joint positions have NaN or infinite values")
+    return np.array(position, dtype=np.float64)
+
+
+def _reward_value(got: Sequence[str], position: Sequence[float]) -> float:
+    if list(got) != [REWARD_NAME] or len(position) != 1:
+        raise BadMessage("malformed", "a reward message holds one entry named 'reward'")
+    r = float(position[0])
+    if not math.isfinite(r) or not 0.0 <= r <= 1.0:
+        raise BadMessage("out_of_range", f"reward {r} is not in [0, 1]")
+    return r
+
+
 def check_pose(msg: Any) -> tuple[np.ndarray, np.ndarray]:
     """(position, quaternion x y z w) of a PoseStamped, or BadMessage."""
     p, o = msg.pose.position, msg.pose.orientation
-    pos = np.array([p.x, p.y, p.z], dtype=np.float64)
-    quat = np.array([o.x, o.y, o.z, o.w], dtype=np.float64)
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
-        raise BadMessage("non_finite", "pose has NaN or infinite values")
-    if np.max(np.abs(pos)) > 100.0:
-        raise BadMessage("out_of_range", f"position {pos} is far outside the arm's reach")
-    norm = float(np.linalg.norm(quat))
-    if abs(norm - 1.0) > 1e-6:
-        raise BadMessage("out_of_range", f"orientation is not a unit quaternion (|q| = {norm})")
-    return pos, quat
+    return _pose_values((p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
 
 
 def check_joints(msg: Any, names: Sequence[str]) -> np.ndarray:
     """Joint positions of a JointState in the order of `names`, or BadMessage."""
-    if list(msg.name) != list(names):
-        raise BadMessage("wrong_names", f"joint names {list(msg.name)} != {list(names)}")
-    q = np.array(msg.position, dtype=np.float64)
-    if q.shape != (len(names),):
-        raise BadMessage("wrong_length", f"{q.size} positions for {len(names)} joints")
-    if not np.all(np.isfinite(q)):
-        raise BadMessage("non_finite", "joint positions have NaN or infinite values")
-    return q
+    return _joint_values(msg.name, msg.position, names)
 
 
 def check_reward(msg: Any) -> float:
     """The reward value of a reward message, or BadMessage."""
-    if list(msg.name) != [REWARD_NAME] or len(msg.position) != 1:
-        raise BadMessage("malformed", "a reward message holds one entry named 'reward'")
-    r = float(msg.position[0])
-    if not math.isfinite(r) or not 0.0 <= r <= 1.0:
-        raise BadMessage("out_of_range", f"reward {r} is not in [0, 1]")
-    return r
+    return _reward_value(msg.name, msg.position)
+
+
+# The same checks on serialized messages (the nodes subscribe raw, see io/cdr.py); each returns
+# the trial's stamp key too. A representation the codec does not read goes through rclpy.
+
+def parse_pose(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
+    try:
+        d = cdr.decode_pose_stamped(data)
+    except cdr.UnsupportedRepresentation:
+        msg = _deserialize(data, "geometry_msgs.msg", "PoseStamped")
+        return (stamp_key(msg.header.stamp), *check_pose(msg))
+    except cdr.CdrError as exc:
+        raise BadMessage("malformed", str(exc)) from None
+    return (d.key, *_pose_values(d.position, d.orientation))
+
+
+def parse_joints(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
+    try:
+        d = cdr.decode_joint_state(data)
+    except cdr.UnsupportedRepresentation:
+        msg = _deserialize(data, "sensor_msgs.msg", "JointState")
+        return stamp_key(msg.header.stamp), check_joints(msg, names)
+    except cdr.CdrError as exc:
+        raise BadMessage("malformed", str(exc)) from None
+    return d.key, _joint_values(d.name, d.position, names)
+
+
+def parse_reward(data: bytes) -> tuple[int, float]:
+    try:
+        d = cdr.decode_joint_state(data)
+    except cdr.UnsupportedRepresentation:
+        msg = _deserialize(data, "sensor_msgs.msg", "JointState")
+        return stamp_key(msg.header.stamp), check_reward(msg)
+    except cdr.CdrError as exc:
+        raise BadMessage("malformed", str(exc)) from None
+    return d.key, _reward_value(d.name, d.position)
+
+
+def _deserialize(data: bytes, module: str, name: str):
+    import importlib
+
+    from rclpy.serialization import deserialize_message
+
+    try:
+        return deserialize_message(data, getattr(importlib.import_module(module), name))
+    except Exception as exc:  # noqa: BLE001 - whatever the C deserializer rejects
+        raise BadMessage("malformed", f"cannot deserialize: {exc}") from None
 
 
 def status_array(node: Node, name: str, message: str, values: dict):

@@ -29,9 +29,10 @@ from ..core.robot import puma560
 from ..core.rules import RULE_NAMES, HyperParameters, parse_rule
 from ..core.task import from_unit
 from ..errors import SsrlError
+from ..io.cdr import JointStateEncoder, decode_joint_state
 from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, BadMessage,
-                     DropCounter, check_pose, check_reward, declare, declare_phase_parameters,
-                     key_to_stamp, no_events, run_node, stamp_key, status_array)
+                     DropCounter, declare, declare_phase_parameters, no_events, parse_pose,
+                     parse_reward, run_node, status_array)
 
 # ROS parameter name -> HyperParameters field
 HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
@@ -110,9 +111,11 @@ class Learner(Node):
         self.hyper_values = dict(values)
         self.staged: dict[str, object] = {}
         self.rule_since = 0
+        # actions are kept serialized (io/cdr.py): a re-send publishes the very same bytes
+        self.codec = JointStateEncoder(self.joint_names)
         self.pending_key: int | None = None
-        self.pending_msg: JointState | None = None
-        self.answered: OrderedDict[int, JointState] = OrderedDict()  # learned trials, oldest first
+        self.pending_msg: bytes | None = None
+        self.answered: OrderedDict[int, bytes] = OrderedDict()  # learned trials, oldest first
         self.held = None  # a newer target waiting for the pending action's reward
         self.held_since = 0.0
         self.answered_resends = 0
@@ -125,9 +128,10 @@ class Learner(Node):
         self.pub_action = self.create_publisher(JointState, TOPIC_ACTION, QOS, **no_events())
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
                                              **no_events())
-        self.create_subscription(PoseStamped, TOPIC_TARGET, self._on_target, QOS,
+        self.create_subscription(PoseStamped, TOPIC_TARGET, self._on_target, QOS, raw=True,
                                  **no_events())
-        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, **no_events())
+        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, raw=True,
+                                 **no_events())
         self.create_timer(0.05, self._on_timer)
         self.create_timer(self.diag_period, self._publish_diagnostics)
         self.get_logger().info(f"{kind.name}: {kind.n_inputs} inputs, {self.net.hidden_units} "
@@ -179,13 +183,12 @@ class Learner(Node):
         self._publish_diagnostics()
 
     # -- the trial --------------------------------------------------------------------------
-    def _on_target(self, msg: PoseStamped) -> None:
+    def _on_target(self, data: bytes) -> None:
         try:
-            pos, quat = check_pose(msg)
+            key, pos, quat = parse_pose(data)
         except BadMessage as exc:
             self.dropped.drop("target_" + exc.counter, str(exc))
             return
-        key = stamp_key(msg.header.stamp)
         if key == self.pending_key:
             self.answered_resends += 1
             self.pub_action.publish(self.pending_msg)  # the same action: no new sample
@@ -202,28 +205,24 @@ class Learner(Node):
             # two topics are not ordered with each other): hold the new trial until it lands.
             if self.held is None:
                 self.held_since = time.monotonic()
-            self.held = (key, pos, quat, msg.header.stamp)
+            self.held = (key, pos, quat)
             return
-        self._act(key, pos, quat, msg.header.stamp)
+        self._act(key, pos, quat)
 
-    def _act(self, key, pos, quat, stamp) -> None:
+    def _act(self, key: int, pos: np.ndarray, quat: np.ndarray) -> None:
         self._apply_staged()
         o = self.net.act(self.encoder.encode(pos, quat))
         from_unit(o, self.lower, self.upper, self._q)
-        out = JointState()
-        out.header.stamp = stamp
-        out.name = self.joint_names
-        out.position = self._q.tolist()
+        out = self.codec.encode(key, self._q.tolist())
         self.pending_key, self.pending_msg = key, out
         self.pub_action.publish(out)
 
-    def _on_reward(self, msg: JointState) -> None:
+    def _on_reward(self, data: bytes) -> None:
         try:
-            r = check_reward(msg)
+            key, r = parse_reward(data)
         except BadMessage as exc:
             self.dropped.drop("reward_" + exc.counter, str(exc))
             return
-        key = stamp_key(msg.header.stamp)
         if key != self.pending_key:
             self.dropped.drop("reward_unmatched", f"no pending action has stamp {key}")
             return
@@ -280,12 +279,8 @@ class Learner(Node):
             self.pending_key = int(extra["pending"]["key"])
             self.pending_msg = self._action_msg(extra["pending"])
 
-    def _action_msg(self, record: dict) -> JointState:
-        msg = JointState()
-        msg.header.stamp = key_to_stamp(int(record["key"]))
-        msg.name = self.joint_names
-        msg.position = [float(v) for v in record["position"]]
-        return msg
+    def _action_msg(self, record: dict) -> bytes:
+        return self.codec.encode(int(record["key"]), [float(v) for v in record["position"]])
 
     def close(self) -> None:
         self.save_checkpoint()
@@ -295,10 +290,10 @@ class Learner(Node):
             pass
 
 
-def _action_record(key: int | None, msg: JointState | None) -> dict | None:
+def _action_record(key: int | None, msg: bytes | None) -> dict | None:
     if key is None or msg is None:
         return None
-    return {"key": int(key), "position": [float(v) for v in msg.position]}
+    return {"key": int(key), "position": [float(v) for v in decode_joint_state(msg).position]}
 
 
 def main(args: list[str] | None = None) -> int:

@@ -20,9 +20,10 @@ from sensor_msgs.msg import JointState
 from ..core.datasets import get_kind
 from ..core.robot import puma560
 from ..core.task import reward_of_joints
+from ..io.cdr import JointStateEncoder
 from .common import (QOS, REWARD_NAME, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD,
-                     TOPIC_TARGET_JOINTS, BadMessage, DropCounter, check_joints, declare,
-                     key_to_stamp, no_events, run_node, stamp_key, status_array)
+                     TOPIC_TARGET_JOINTS, BadMessage, DropCounter, declare, no_events,
+                     parse_joints, run_node, status_array)
 
 
 class RewardNode(Node):
@@ -58,6 +59,7 @@ class RewardNode(Node):
         self._t = np.empty(J)
         self._s = np.empty(J)
         self._q6 = np.zeros((2, 6))
+        self.codec = JointStateEncoder([REWARD_NAME])  # rewards are published serialized
 
         # compile the kernels before the first action arrives
         reward_of_joints(self.lower, self.lower, self.lower, self.upper, self._t, self._s)
@@ -66,8 +68,9 @@ class RewardNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
                                              **no_events())
         self.create_subscription(JointState, TOPIC_TARGET_JOINTS, self._on_target_joints, QOS,
+                                 raw=True, **no_events())
+        self.create_subscription(JointState, TOPIC_ACTION, self._on_action, QOS, raw=True,
                                  **no_events())
-        self.create_subscription(JointState, TOPIC_ACTION, self._on_action, QOS, **no_events())
         self.create_timer(0.1, self._expire)
         self.create_timer(self.diag_period, self._publish_diagnostics)
 
@@ -78,25 +81,23 @@ class RewardNode(Node):
         while len(table) > limit:
             table.popitem(last=False)
 
-    def _on_target_joints(self, msg: JointState) -> None:
+    def _on_target_joints(self, data: bytes) -> None:
         try:
-            q = check_joints(msg, self.names)
+            key, q = parse_joints(data, self.names)
         except BadMessage as exc:
             self.dropped.drop("target_joints_" + exc.counter, str(exc))
             return
-        key = stamp_key(msg.header.stamp)
         self._remember(self.targets, key, q, self.history)
         if key in self.waiting:
             _, action = self.waiting.pop(key)
             self._score(key, q, action)
 
-    def _on_action(self, msg: JointState) -> None:
+    def _on_action(self, data: bytes) -> None:
         try:
-            q = check_joints(msg, self.names)
+            key, q = parse_joints(data, self.names)
         except BadMessage as exc:
             self.dropped.drop("action_" + exc.counter, str(exc))
             return
-        key = stamp_key(msg.header.stamp)
         if key in self.scored:
             action, r = self.scored[key]
             if np.array_equal(action, q):
@@ -138,11 +139,7 @@ class RewardNode(Node):
             self._publish_diagnostics()
 
     def _publish(self, key: int, r: float) -> None:
-        out = JointState()
-        out.header.stamp = key_to_stamp(key)
-        out.name = [REWARD_NAME]
-        out.position = [r]
-        self.pub_reward.publish(out)
+        self.pub_reward.publish(self.codec.encode(key, (r,)))
 
     def _publish_diagnostics(self) -> None:
         recent = float(np.mean(self.err_recent)) if self.err_recent else float("nan")

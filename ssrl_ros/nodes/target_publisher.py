@@ -25,10 +25,11 @@ from ..core.datasets import generate_dataset, get_kind
 from ..core.robot import puma560
 from ..core.seeding import generator, run_seeds
 from ..errors import SsrlError
+from ..io.cdr import JointStateEncoder, encode_pose_stamped
 from ..io.progress_log import ProgressLog
 from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_TARGET_JOINTS,
-                     BadMessage, DropCounter, check_reward, declare, declare_phase_parameters,
-                     key_to_stamp, no_events, run_node, stamp_key, status_array)
+                     BadMessage, DropCounter, declare, declare_phase_parameters, no_events,
+                     parse_reward, run_node, status_array)
 
 
 class TargetPublisher(Node):
@@ -124,7 +125,9 @@ class TargetPublisher(Node):
         self.pub_target = self.create_publisher(PoseStamped, TOPIC_TARGET, QOS, **no_events())
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
                                              **no_events())
-        self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, **no_events())
+        self.reward_sub = self.create_subscription(JointState, TOPIC_REWARD, self._on_reward,
+                                                   QOS, raw=True, **no_events())
+        self.joints_codec = JointStateEncoder(self.joint_names)  # targets go out serialized
         self.recorder_ready = not self.wait_for_recorder
         self._diag_sub = self.create_subscription(
             DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, 10,
@@ -159,7 +162,8 @@ class TargetPublisher(Node):
         return (self.recorder_ready
                 and self.pub_target.get_subscription_count() >= self.min_subscribers
                 and self.pub_joints.get_subscription_count() >= self.min_subscribers
-                and self.count_publishers(TOPIC_REWARD) > 0)
+                # the resolved name: the topic may be remapped
+                and self.count_publishers(self.reward_sub.topic_name) > 0)
 
     def _send(self, resend: bool) -> None:
         k = self.k
@@ -171,33 +175,24 @@ class TargetPublisher(Node):
             self.stamps[k] = key
             if self.log is not None:
                 self.log.sent(k, key)  # before it goes out: a restart re-sends this stamp
-        stamp = key_to_stamp(int(self.stamps[k]))
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = self.joint_names
-        js.position = self.data.joints[k, : self.kind.n_joints].tolist()
-        pose = PoseStamped()
-        pose.header.stamp = stamp
-        pose.header.frame_id = "base_link"
-        p, q = self.data.position[k], self.data.quaternion[k]
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = map(float, p)
-        o = pose.pose.orientation
-        o.x, o.y, o.z, o.w = map(float, q)
-        self.pub_joints.publish(js)
-        self.pub_target.publish(pose)
+        key = int(self.stamps[k])
+        self.pub_joints.publish(self.joints_codec.encode(
+            key, self.data.joints[k, : self.kind.n_joints].tolist()))
+        self.pub_target.publish(encode_pose_stamped(
+            key, "base_link", self.data.position[k].tolist(), self.data.quaternion[k].tolist()))
         self.sent_at = now
         self.waiting = True
         if resend:
             self.resends += 1
 
-    def _on_reward(self, msg: JointState) -> None:
+    def _on_reward(self, data: bytes) -> None:
         try:
-            r = check_reward(msg)
+            key, r = parse_reward(data)
         except BadMessage as exc:
             self.dropped.drop(exc.counter)
             return
         if self.open_loop_hz > 0:
-            trial = self.sent.get(stamp_key(msg.header.stamp))
+            trial = self.sent.get(key)
             if trial is None or not np.isnan(self.rewards[trial]):
                 self.dropped.drop("stale_reward")
                 return
@@ -205,7 +200,7 @@ class TargetPublisher(Node):
             if not np.isnan(self.rewards).any():
                 self._finish()
             return
-        if not self.waiting or stamp_key(msg.header.stamp) != int(self.stamps[self.k]):
+        if not self.waiting or key != int(self.stamps[self.k]):
             self.dropped.drop("stale_reward")  # a duplicate or a reward for an earlier trial
             return
         if self.syncing:  # its reward is in the log already

@@ -24,7 +24,7 @@ def kill_at(probe, node, trial):
     node.proc.wait(10)
 
 
-def interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args):
+def interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args, remap=None):
     """Ctrl-C on `nodes`, then reward node, learner and target publisher started again: the
     run completes from where it was (trial >= 250) with the batch engine's rewards bit for bit
     and one update per trial. Returns the restarted target publisher."""
@@ -36,9 +36,9 @@ def interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args):
         n.proc.wait(20)
     out, trials, seed = Path(tp_args["rewards_out"]), tp_args["trials"], tp_args["seed"]
     assert not out.exists()
-    launch("reward", kind)
-    launch("learner", kind, **learner_args)
-    tp = launch("target_publisher", kind, **tp_args)
+    launch("reward", kind, remap=remap)
+    launch("learner", kind, remap=remap, **learner_args)
+    tp = launch("target_publisher", kind, remap=remap, **tp_args)
     assert tp.wait(120) == 0, tp.text()
     assert 250 <= int(np.load(out)["resumed_at"]) < trials
     np.testing.assert_array_equal(np.load(out)["rewards"],
@@ -216,28 +216,37 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
 
     from .conftest import REPO
 
-    trials, kind, seed = 600, "6x6", 11
+    trials, kind, seed = 1000, "6x6", 11
     out = tmp_path / "rewards.npz"
+    # slower than PACED: trial 250 must be seen (and the relay killed) well before the end
     tp_args = dict(trials=trials, seed=seed, rewards_out=str(out),
-                   progress_path=str(tmp_path / "progress.log"), **PACED)
+                   progress_path=str(tmp_path / "progress.log"), **dict(PACED, max_rate_hz=150.0))
     learner_args = dict(seed=seed, checkpoint_path=str(tmp_path / "learner.npz"),
                         diagnostics_period_s=0.2)
-    # the reward node writes raw/reward; one side reads it directly, the other through a relay
+    # private topic names: nothing else on the domain may carry this graph's messages
+    ns = f"iso{os.getpid()}{misses}"
+    topics = {t: f"{ns}/{t}" for t in ("target", "target_joints", "action", "reward")}
+    # the reward node writes raw/<ns>/reward; one side reads it directly, the other through a
+    # relay (to <ns>/reward) that is killed mid-run
     relay = subprocess.Popen(
         [sys.executable, str(REPO / "tests/nodes/lossy_relay.py"), "0", "1",
-         "reward:sensor_msgs/msg/JointState"],
+         f"{ns}/reward:sensor_msgs/msg/JointState"],
         stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, env=dict(os.environ))
-    direct = {"reward": "raw/reward"}
+    direct = dict(topics, reward=f"raw/{ns}/reward")
     nodes = [launch("reward", kind, remap=direct),
-             launch("learner", kind, remap=direct if misses != "learner" else None,
+             launch("learner", kind, remap=direct if misses != "learner" else topics,
                     reward_wait_s=600.0, **learner_args),
-             launch("target_publisher", kind, remap=direct if misses == "learner" else None,
+             launch("target_publisher", kind, remap=direct if misses == "learner" else topics,
                     **tp_args)]
     kill_at(probe, NodeLike(relay), 250)
     # stuck: the side behind the dead relay never gets the reward, the publisher re-sends
     probe.spin_until(lambda: int(probe.get("target_publisher", "resends", 0)) >= 2, 30,
                      "re-sends")
-    tp = interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args)
+    assert int(probe.get("target_publisher", "trial")) < trials
+    # every reward reached the learner once: an unmatched one is a reward of a re-send it answered
+    assert (int(probe.get("learner", "dropped_reward_unmatched", 0))
+            <= int(probe.get("learner", "answered_resends", 0)))
+    tp = interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args, topics)
     assert int(probe.get("learner", "dropped_abandoned_action", 0)) == 0
     assert "re-sent on resume got reward" not in tp.text()
 

@@ -13,7 +13,10 @@ from sensor_msgs.msg import JointState
 from ssrl_ros.core.network import Network
 from ssrl_ros.core.rules import HyperParameters
 from ssrl_ros.errors import ParameterError
-from ssrl_ros.nodes.common import BadMessage, check_joints, check_pose, check_reward
+from rclpy.serialization import serialize_message
+
+from ssrl_ros.nodes.common import (BadMessage, check_joints, check_pose, check_reward,
+                                   parse_joints, parse_pose, parse_reward, stamp_key)
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 NAMES = ["waist", "shoulder", "elbow", "wrist_roll", "wrist_bend", "wrist_swivel"]
@@ -57,6 +60,46 @@ def test_check_reward(names, values):
         assert exc.counter in COUNTERS
         return
     assert names == ["reward"] and 0.0 <= r <= 1.0 and math.isfinite(r)
+
+
+def outcome(check, *args):
+    """The values a check returns, or the counter of its BadMessage."""
+    try:
+        out = check(*args)
+    except BadMessage as exc:
+        return exc.counter
+    return [np.asarray(v).tolist() for v in (out if isinstance(out, tuple) else (out,))]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(ANY_FLOAT, min_size=7, max_size=7),
+       st.lists(st.sampled_from(NAMES + ["x", "reward"]), max_size=4),
+       st.lists(ANY_FLOAT, max_size=4), st.integers(0, 2**40))
+def test_serialized_checks_equal_the_message_checks(pose, names, values, key):
+    """The nodes check serialized messages (io/cdr.py): same verdict, same values, and the
+    stamp, as the checks of the message objects."""
+    p = PoseStamped()
+    p.pose.position.x, p.pose.position.y, p.pose.position.z = pose[:3]
+    o = p.pose.orientation
+    o.x, o.y, o.z, o.w = pose[3:]
+    j = JointState(name=names, position=values)
+    for m in (p, j):
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(key, 1_000_000_000)
+    typed = outcome(check_pose, p)
+    raw = outcome(parse_pose, serialize_message(p))
+    assert raw == typed if isinstance(typed, str) else raw == [key] + typed
+    for check, parse, extra in ((check_joints, parse_joints, (NAMES[:2],)),
+                                (check_reward, parse_reward, ())):
+        typed = outcome(check, j, *extra)
+        raw = outcome(parse, serialize_message(j), *extra)
+        assert raw == typed if isinstance(typed, str) else raw == [key] + typed
+    assert stamp_key(p.header.stamp) == key
+
+
+def test_serialized_garbage_is_a_malformed_message():
+    for data in (b"", b"\x00\x01\x00\x00\x05", b"\x00\x07\x00\x00" + b"\x01" * 40):
+        for parse, extra in ((parse_pose, ()), (parse_joints, (NAMES,)), (parse_reward, ())):
+            assert outcome(parse, data, *extra) == "malformed"
 
 
 @settings(max_examples=300, deadline=None)
