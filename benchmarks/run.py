@@ -159,6 +159,26 @@ def pingpong(seconds: float = 5.0, executor: str = "") -> float:
             pong.wait()
 
 
+def skeleton(seconds: float, mode: str) -> float:
+    """Trials/s of the protocol alone (benchmarks/skeleton.py), `typed` or `raw` messages."""
+    script = str(ROOT / "benchmarks" / "skeleton.py")
+    peers = [subprocess.Popen([sys.executable, script, role, mode], env=ENV)
+             for role in ("learner", "reward")]
+    try:
+        out = subprocess.run([sys.executable, script, "clock", mode, str(seconds)], env=ENV,
+                             capture_output=True, text=True, timeout=120, check=True)
+        return float(out.stdout.split()[-1])
+    finally:
+        for p in peers:
+            p.terminate()  # SIGTERM: rclpy shuts the context down, the spin ends
+        for p in peers:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
 def scaling(trials_list, runs_list) -> list[tuple[int, int, float]]:
     out = []
     for runs, trials in [(r, 2000) for r in runs_list] + [(10, t) for t in trials_list]:
@@ -202,6 +222,10 @@ def main() -> int:
     rtt_lean = pingpong(3 if q else 5, "lean")
     row("DDS ping-pong, two rclpy processes (rclpy executor)", f"{rtt:.0f} round trips/s")
     row("DDS ping-pong, two rclpy processes (LeanExecutor)", f"{rtt_lean:.0f} round trips/s")
+    skel_typed = skeleton(3 if q else 5, "typed")
+    skel_raw = skeleton(3 if q else 5, "raw")
+    row("protocol skeleton, 3 processes, rclpy message objects", f"{skel_typed:.0f} trials/s")
+    row("protocol skeleton, 3 processes, serialized (as the nodes)", f"{skel_raw:.0f} trials/s")
     # plain and recorded runs alternate, so a slow spell of the machine hits both alike
     plain, rec, sizes = [], [], []
     for i in range(pairs):
@@ -218,6 +242,8 @@ def main() -> int:
         ">= 1000")
     row("  trials/s / round trips/s (rclpy executor)", f"{p_med / rtt:.2f}", ">= 0.5")
     row("  trials/s / round trips/s (LeanExecutor)", f"{p_med / rtt_lean:.2f}")
+    row("  trials/s / serialized skeleton trials/s (the nodes' own cost)",
+        f"{p_med / skel_raw:.2f}")
     spread = f" ({min(rec):.0f}-{max(rec):.0f})" if pairs > 1 else ""
     row(f"bringup 6x6 with recording, median of {pairs}", f"{r_med:.0f} trials/s{spread}")
     costs = [100 * (1 - r / p) for p, r in zip(plain, rec)]
