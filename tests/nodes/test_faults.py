@@ -235,9 +235,16 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
     direct = dict(topics, reward=f"raw/{ns}/reward")
     nodes = [launch("reward", kind, remap=direct),
              launch("learner", kind, remap=direct if misses != "learner" else topics,
-                    reward_wait_s=600.0, **learner_args),
-             launch("target_publisher", kind, remap=direct if misses == "learner" else topics,
-                    **tp_args)]
+                    reward_wait_s=600.0, **learner_args)]
+    # the relay must carry the very first reward: start the trial clock once it has matched
+    readers = 1 if misses == "learner" else 2  # the relay, and the learner if it reads directly
+    probe.spin_until(lambda: probe.node.count_publishers(f"/{ns}/reward") >= 1
+                     and probe.node.count_publishers(f"/raw/{ns}/reward") >= 1
+                     and probe.node.count_subscribers(f"/raw/{ns}/reward") >= readers, 30,
+                     "relay")
+    probe.spin_for(1.0)
+    nodes.append(launch("target_publisher", kind,
+                        remap=direct if misses == "learner" else topics, **tp_args))
     kill_at(probe, NodeLike(relay), 250)
     # stuck: the side behind the dead relay never gets the reward, the publisher re-sends
     probe.spin_until(lambda: int(probe.get("target_publisher", "resends", 0)) >= 2, 30,
