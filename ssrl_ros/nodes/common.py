@@ -248,10 +248,11 @@ def declare_phase_parameters(node: Node):
     return layout_from_parameters(preset, arrays[0], arrays[1])
 
 
-def make_executor():
-    """The executor the nodes spin: the lean single-threaded one (nodes/executor.py) by default;
-    SSRL_EXECUTOR=single selects rclpy's SingleThreadedExecutor, =events rclpy's experimental
-    EventsExecutor (it stalled this graph after the first message in a test)."""
+def make_executor(**lean_options):
+    """The executor the nodes spin: the lean single-threaded one (nodes/executor.py) by default,
+    with `lean_options` (a node's `executor_options`); SSRL_EXECUTOR=single selects rclpy's
+    SingleThreadedExecutor, =events rclpy's experimental EventsExecutor (it stalled this graph
+    after the first message in a test)."""
     choice = os.environ.get("SSRL_EXECUTOR", "lean")
     if choice == "events":
         from rclpy.experimental import EventsExecutor
@@ -263,7 +264,7 @@ def make_executor():
         return SingleThreadedExecutor()
     from .executor import LeanExecutor
 
-    return LeanExecutor()
+    return LeanExecutor(**lean_options)
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -276,7 +277,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        executor = make_executor()
+        executor = make_executor(**getattr(node, "executor_options", {}))
         executor.add_node(node)
         done = getattr(node, "done", None)
         if done is not None:

@@ -12,11 +12,16 @@ Scope: plain (non-async) callbacks of subscriptions, timers, services, guard con
 waitables, client responses and tasks queued with create_task, all in the spinning thread;
 callback groups are irrelevant with one thread; `shutdown` from the spinning thread.
 `SSRL_EXECUTOR=single` selects rclpy's executor instead (see common.make_executor).
+
+For a sink such as the recorder, `batch_period_s` > 0 waits at most once per period and then
+takes every message that has arrived (each wake-up costs about as much as a message): it trades
+that much latency for fewer wake-ups, with every message still taken in order.
 """
 
 from __future__ import annotations
 
 import inspect
+import time
 from contextlib import ExitStack
 from typing import Optional
 
@@ -29,11 +34,13 @@ from rclpy.waitable import NumberOfEntities
 class LeanExecutor(Executor):
     """Single-threaded executor with a persistent wait set (see the module docstring)."""
 
-    def __init__(self, *, context=None) -> None:
+    def __init__(self, *, context=None, batch_period_s: float = 0.0) -> None:
         super().__init__(context=context)
         self._handles: ExitStack | None = None
         self._wait_set = None
         self._entities: tuple = ()
+        self._batch_period = float(batch_period_s)
+        self._last_wake = 0.0
 
     # -- the wait set -------------------------------------------------------------------------
     def _release(self) -> None:
@@ -105,7 +112,12 @@ class LeanExecutor(Executor):
         ws.add_guard_condition(self._sigint_gc.handle)
         for w in waitables:
             w.add_to_wait_set(ws)
+        if self._batch_period > 0:
+            rest = self._last_wake + self._batch_period - time.monotonic()
+            if rest > 0:
+                time.sleep(rest)  # let messages gather: one wake-up takes them all
         ws.wait(-1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9))
+        self._last_wake = time.monotonic()
         if self._is_shutdown:
             return
         if not self._context.ok():
@@ -131,8 +143,11 @@ class LeanExecutor(Executor):
         subs_ready = ws.get_ready_entities("subscription")
         for sub in subs:
             if sub.handle.pointer in subs_ready:
-                msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
-                if msg_info is not None:
+                # batching: everything queued (bounded, so no subscription starves the rest)
+                for _ in range(_BATCH_TAKES if self._batch_period > 0 else 1):
+                    msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if msg_info is None:
+                        break
                     if sub._callback_type is Subscription.CallbackType.MessageOnly:
                         _run(sub.callback, msg_info[0])
                     else:
@@ -185,6 +200,9 @@ class LeanExecutor(Executor):
         handles held for the wait set are released here."""
         self._release()
         return super().shutdown(timeout_sec)
+
+
+_BATCH_TAKES = 1000  # per subscription and wake-up when batching
 
 
 def _run(callback, *args) -> None:

@@ -60,6 +60,11 @@ class Recorder(Node):
                               read_only=True)
         period = declare(self, "flush_period_s", 0.5, "Close and flush the open chunk this "
                          "often", float_range=(0.05, 60.0), read_only=True)
+        batch = declare(self, "batch_period_s", 0.002, "Wake up at most this often and take "
+                        "every message that has arrived (0: one wake-up per message)",
+                        float_range=(0.0, 1.0), read_only=True)
+        # a sink needs no low latency: fewer wake-ups leave the CPU to the graph it records
+        self.executor_options = {"batch_period_s": batch}
         if not self.output:
             self.output = time.strftime("runs/recording_%Y%m%d_%H%M%S.mcap")
         os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)

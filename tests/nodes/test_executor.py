@@ -105,3 +105,23 @@ def test_shutdown_of_the_context_ends_spin(ctx):
     except rclpy.executors.ExternalShutdownException:
         pass
     assert 0.2 < time.monotonic() - start < 5
+
+
+def test_batching_takes_every_message_in_order_with_fewer_wake_ups(ctx):
+    node = rclpy.create_node("lean_batch", context=ctx)
+    ex = LeanExecutor(context=ctx, batch_period_s=0.05)
+    ex.add_node(node)
+    got = []
+    pub = node.create_publisher(Int32, "lean_batch_topic", QOS, **no_events())
+    node.create_subscription(Int32, "lean_batch_topic", lambda m: got.append(m.data), QOS,
+                             **no_events())
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    ex.spin_once(timeout_sec=0.01)  # a wake-up just now: the next one waits out the period
+    for i in range(200):
+        pub.publish(Int32(data=i))
+    wakes = 0
+    while len(got) < 200 and wakes < 200:
+        ex.spin_once(timeout_sec=1.0)
+        wakes += 1
+    assert got == list(range(200))
+    assert wakes <= 5  # one wake-up per message without batching
