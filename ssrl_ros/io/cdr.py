@@ -3,8 +3,9 @@ ROS: `sensor_msgs/JointState` and `geometry_msgs/PoseStamped`.
 
 The nodes take and publish serialized messages and use these codecs instead of rclpy's message
 objects: in the lockstep graph the conversion to and from Python message objects costs about a
-third of the throughput (benchmarks/skeleton.py, typed vs raw). Decoding reads only what the
-protocol needs and checks every length against the buffer; a buffer that is not a valid message
+third of the throughput (benchmarks/skeleton.py, typed vs raw). Decoding returns what the
+protocol needs, checks every length against the buffer, reads strings as Fast CDR does (up to
+the first NUL) and refuses a stamp with nanosec >= 10^9; a buffer that is not a valid message
 raises `CdrError`. Big- and little-endian plain CDR are read; any other representation (XCDR2)
 raises `UnsupportedRepresentation`, so the caller can fall back to a general deserializer.
 Alignment is relative to the payload, after the 4-byte encapsulation header; padding is
@@ -73,7 +74,9 @@ class _Reader:
 
     def header_key(self) -> int:
         sec, nanosec = self._take("iI", 8, 4)
-        self.string()  # frame_id
+        if nanosec >= 1_000_000_000:
+            raise CdrError(f"a stamp with nanosec = {nanosec} (>= 10^9)")
+        self.string(decode=False)  # frame_id: not needed, taken as it is
         return stamp_key_of(sec, nanosec)
 
     def count(self) -> int:
@@ -82,12 +85,15 @@ class _Reader:
             raise CdrError(f"a sequence of {n} elements in a {len(self.buf)}-byte message")
         return n
 
-    def string(self) -> str:
+    def string(self, decode: bool = True) -> str:
+        """As Fast CDR reads it: `n` bytes, up to the first NUL (normally the last byte)."""
         n = self.count()
-        if n == 0 or self.pos + n > len(self.buf):
-            raise CdrError("a string without its terminating NUL or past the end")
-        raw = bytes(self.buf[self.pos: self.pos + n - 1])
+        if self.pos + n > len(self.buf):
+            raise CdrError("a string past the end of the message")
+        raw = bytes(self.buf[self.pos: self.pos + n]).split(b"\x00", 1)[0]
         self.pos += n
+        if not decode:
+            return ""
         try:
             return raw.decode("utf-8")
         except UnicodeDecodeError as exc:
@@ -98,11 +104,14 @@ class _Reader:
 
 
 def decode_joint_state(data: bytes) -> JointStateData:
-    """Stamp, names and positions of a serialized JointState (velocity and effort not read)."""
+    """Stamp, names and positions of a serialized JointState (velocity and effort are checked
+    against the buffer, not returned)."""
     r = _Reader(data)
     key = r.header_key()
     names = [r.string() for _ in range(r.count())]
     position = r.doubles(r.count())
+    for _ in range(2):  # velocity, effort
+        r.doubles(r.count())
     return JointStateData(key, names, position)
 
 

@@ -70,6 +70,12 @@ def stamp_key(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def _message_key(stamp: Time) -> int:
+    if int(stamp.nanosec) >= 1_000_000_000:  # no valid stamp; an action could not carry it
+        raise BadMessage("malformed", f"a stamp with nanosec = {stamp.nanosec} (>= 10^9)")
+    return stamp_key(stamp)
+
+
 def key_to_stamp(key: int) -> Time:
     return Time(sec=key // 1_000_000_000, nanosec=key % 1_000_000_000)
 
@@ -129,7 +135,7 @@ def parse_pose(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
         d = cdr.decode_pose_stamped(data)
     except cdr.UnsupportedRepresentation:
         msg = _deserialize(data, "geometry_msgs.msg", "PoseStamped")
-        return (stamp_key(msg.header.stamp), *check_pose(msg))
+        return (_message_key(msg.header.stamp), *check_pose(msg))
     except cdr.CdrError as exc:
         raise BadMessage("malformed", str(exc)) from None
     return (d.key, *_pose_values(d.position, d.orientation))
@@ -140,7 +146,7 @@ def parse_joints(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
         d = cdr.decode_joint_state(data)
     except cdr.UnsupportedRepresentation:
         msg = _deserialize(data, "sensor_msgs.msg", "JointState")
-        return stamp_key(msg.header.stamp), check_joints(msg, names)
+        return _message_key(msg.header.stamp), check_joints(msg, names)
     except cdr.CdrError as exc:
         raise BadMessage("malformed", str(exc)) from None
     return d.key, _joint_values(d.name, d.position, names)
@@ -151,7 +157,7 @@ def parse_reward(data: bytes) -> tuple[int, float]:
         d = cdr.decode_joint_state(data)
     except cdr.UnsupportedRepresentation:
         msg = _deserialize(data, "sensor_msgs.msg", "JointState")
-        return stamp_key(msg.header.stamp), check_reward(msg)
+        return _message_key(msg.header.stamp), check_reward(msg)
     except cdr.CdrError as exc:
         raise BadMessage("malformed", str(exc)) from None
     return d.key, _reward_value(d.name, d.position)

@@ -112,7 +112,7 @@ class LeanExecutor(Executor):
         ws.add_guard_condition(self._sigint_gc.handle)
         for w in waitables:
             w.add_to_wait_set(ws)
-        if self._batch_period > 0:
+        if self._batch_period > 0 and timeout_sec != 0:  # a poll does not wait
             rest = self._last_wake + self._batch_period - time.monotonic()
             if rest > 0:
                 time.sleep(rest)  # let messages gather: one wake-up takes them all

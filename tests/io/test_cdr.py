@@ -79,7 +79,7 @@ def test_a_known_buffer():
 def test_big_endian_is_read():
     payload = (struct.pack(">iI", 5, 7) + struct.pack(">I", 1) + b"\x00\x00\x00\x00"
                + struct.pack(">I", 1) + struct.pack(">I", 2) + b"a\x00\x00\x00"
-               + struct.pack(">I", 2) + struct.pack(">2d", 1.5, -2.0))
+               + struct.pack(">I", 2) + struct.pack(">2d", 1.5, -2.0) + struct.pack(">II", 0, 0))
     d = decode_joint_state(b"\x00\x00\x00\x00" + payload)
     assert d == (5_000_000_007, ["a"], (1.5, -2.0))
 
@@ -101,14 +101,40 @@ def test_random_bytes_decode_or_raise_cdr_error(data):
             assert str(exc)
 
 
-def test_every_truncation_raises_or_reads_the_whole_message():
-    m = joint_state(1_000_000_002, ["waist", "shoulder"], [0.25, -1.0], "base_link",
-                    velocity=[3.0])
-    full = serialization.serialize_message(m)
+def test_every_truncation_raises():
+    full = JointStateEncoder(["waist", "shoulder"]).encode(1_000_000_002, [0.25, -1.0])
+    assert decode_joint_state(full) == (1_000_000_002, ["waist", "shoulder"], (0.25, -1.0))
     for cut in range(len(full)):
-        try:
-            d = decode_joint_state(full[:cut])
-        except CdrError:
-            continue
-        # velocity and effort are not read: a cut inside them leaves the values intact
-        assert d == (1_000_000_002, ["waist", "shoulder"], (0.25, -1.0)), cut
+        with pytest.raises(CdrError):
+            decode_joint_state(full[:cut])
+    pose = encode_pose_stamped(7, "base_link", (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0))
+    for cut in range(len(pose)):
+        with pytest.raises(CdrError):
+            decode_pose_stamped(pose[:cut])
+
+
+def test_rclpy_and_the_codec_agree_on_odd_buffers():
+    """A velocity sequence longer than the buffer: both reject it. A string without its NUL:
+    both read its bytes. A stamp with nanosec >= 10^9 is refused here (no action could carry
+    it back)."""
+    good = bytearray(JointStateEncoder(["reward"]).encode(3, [0.5]))
+    huge_velocity = bytearray(good)
+    huge_velocity[-8:-4] = struct.pack("<I", 10**6)
+    with pytest.raises(CdrError):
+        decode_joint_state(bytes(huge_velocity))
+    with pytest.raises(Exception, match="deserialize"):
+        serialization.deserialize_message(bytes(huge_velocity), JointState)
+    no_nul = bytearray(good)
+    no_nul[good.index(b"reward\x00") + 6] = ord("X")
+    assert decode_joint_state(bytes(no_nul)).name == ["rewardX"]
+    assert list(serialization.deserialize_message(bytes(no_nul), JointState).name) == ["rewardX"]
+    bad_stamp = bytearray(good)
+    bad_stamp[8:12] = struct.pack("<I", 1_000_000_000)
+    with pytest.raises(CdrError, match="nanosec"):
+        decode_joint_state(bytes(bad_stamp))
+
+
+def test_any_frame_id_is_accepted_as_rclpy_does():
+    pose = bytearray(encode_pose_stamped(7, "ab", (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0)))
+    pose[16:18] = b"\xff\xfe"  # not UTF-8
+    assert decode_pose_stamped(bytes(pose)).position == (1.0, 2.0, 3.0)
