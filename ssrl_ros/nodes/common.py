@@ -300,6 +300,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     except SsrlError as exc:
         print(f"error: {exc}", flush=True)
         code = 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        code = 0  # Ctrl-C while starting up: rclpy shut the context down under us
     finally:
         if executor is not None:
             executor.shutdown()

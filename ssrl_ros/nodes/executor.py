@@ -44,10 +44,15 @@ class LeanExecutor(Executor):
 
     # -- the wait set -------------------------------------------------------------------------
     def _release(self) -> None:
+        # the wait set first, while the context and entity handles it refers to are still held
+        # (as rclpy's executor does); freed afterwards it can touch a finalized context
+        ws, self._wait_set = self._wait_set, None
+        if ws is not None:
+            ws.destroy_when_not_in_use()
+        del ws
         if self._handles is not None:
             self._handles.close()
         self._handles = None
-        self._wait_set = None
 
     def _build(self) -> None:
         """Collect the nodes' entities, hold their handles, size one wait set for them."""
