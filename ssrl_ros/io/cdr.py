@@ -21,7 +21,6 @@ from ..errors import SsrlError
 
 CDR_BE, CDR_LE = b"\x00\x00", b"\x00\x01"
 _ENCAPSULATION = CDR_LE + b"\x00\x00"
-_NO_FRAME = struct.pack("<I", 1) + b"\x00\x00\x00\x00"  # frame_id "": length 1 (NUL), pad
 
 
 class CdrError(SsrlError, ValueError):
@@ -127,6 +126,9 @@ def _string(s: str, offset: int) -> bytes:
     raw = s.encode("utf-8") + b"\x00"
     out = struct.pack("<I", len(raw)) + raw
     return out + b"\x00" * (-(offset + len(out)) % 4)
+
+
+_NO_FRAME = _string("", 8)  # frame_id "" right after the stamp
 
 
 class JointStateEncoder:

@@ -20,10 +20,12 @@ import numpy as np
 
 import rclpy
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
 from ..io import cdr
 
@@ -67,7 +69,7 @@ class BadMessage(ValueError):
 
 def stamp_key(stamp: Time) -> int:
     """A trial's identity: its header stamp in nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return cdr.stamp_key_of(int(stamp.sec), int(stamp.nanosec))
 
 
 def _message_key(stamp: Time) -> int:
@@ -130,48 +132,39 @@ def check_reward(msg: Any) -> float:
 # The same checks on serialized messages (the nodes subscribe raw, see io/cdr.py); each returns
 # the trial's stamp key too. A representation the codec does not read goes through rclpy.
 
-def parse_pose(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
+def _parse(data: bytes, decode, msg_type, from_decoded, from_msg):
+    """Decode with the codec and check with `from_decoded`; a representation the codec does
+    not read is deserialized by rclpy and checked with `from_msg`. Returns (key, checked)."""
     try:
-        d = cdr.decode_pose_stamped(data)
+        d = decode(data)
     except cdr.UnsupportedRepresentation:
-        msg = _deserialize(data, "geometry_msgs.msg", "PoseStamped")
-        return (_message_key(msg.header.stamp), *check_pose(msg))
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, msg_type)
+        except Exception as exc:  # noqa: BLE001 - whatever the C deserializer rejects
+            raise BadMessage("malformed", f"cannot deserialize: {exc}") from None
+        return _message_key(msg.header.stamp), from_msg(msg)
     except cdr.CdrError as exc:
         raise BadMessage("malformed", str(exc)) from None
-    return (d.key, *_pose_values(d.position, d.orientation))
+    return d.key, from_decoded(d)
+
+
+def parse_pose(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
+    key, (pos, quat) = _parse(data, cdr.decode_pose_stamped, PoseStamped,
+                              lambda d: _pose_values(d.position, d.orientation), check_pose)
+    return key, pos, quat
 
 
 def parse_joints(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
-    try:
-        d = cdr.decode_joint_state(data)
-    except cdr.UnsupportedRepresentation:
-        msg = _deserialize(data, "sensor_msgs.msg", "JointState")
-        return _message_key(msg.header.stamp), check_joints(msg, names)
-    except cdr.CdrError as exc:
-        raise BadMessage("malformed", str(exc)) from None
-    return d.key, _joint_values(d.name, d.position, names)
+    return _parse(data, cdr.decode_joint_state, JointState,
+                  lambda d: _joint_values(d.name, d.position, names),
+                  lambda m: check_joints(m, names))
 
 
 def parse_reward(data: bytes) -> tuple[int, float]:
-    try:
-        d = cdr.decode_joint_state(data)
-    except cdr.UnsupportedRepresentation:
-        msg = _deserialize(data, "sensor_msgs.msg", "JointState")
-        return _message_key(msg.header.stamp), check_reward(msg)
-    except cdr.CdrError as exc:
-        raise BadMessage("malformed", str(exc)) from None
-    return d.key, _reward_value(d.name, d.position)
-
-
-def _deserialize(data: bytes, module: str, name: str):
-    import importlib
-
-    from rclpy.serialization import deserialize_message
-
-    try:
-        return deserialize_message(data, getattr(importlib.import_module(module), name))
-    except Exception as exc:  # noqa: BLE001 - whatever the C deserializer rejects
-        raise BadMessage("malformed", f"cannot deserialize: {exc}") from None
+    return _parse(data, cdr.decode_joint_state, JointState,
+                  lambda d: _reward_value(d.name, d.position), check_reward)
 
 
 def status_array(node: Node, name: str, message: str, values: dict):

@@ -162,8 +162,7 @@ class TargetPublisher(Node):
         return (self.recorder_ready
                 and self.pub_target.get_subscription_count() >= self.min_subscribers
                 and self.pub_joints.get_subscription_count() >= self.min_subscribers
-                # the resolved name: the topic may be remapped
-                and self.count_publishers(self.reward_sub.topic_name) > 0)
+                and self.reward_sub.get_publisher_count() > 0)  # also when remapped
 
     def _send(self, resend: bool) -> None:
         k = self.k

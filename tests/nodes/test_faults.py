@@ -16,12 +16,12 @@ from ssrl_ros.core.task import from_unit, joint_reward
 PACED = dict(max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
 
 
-def kill_at(probe, node, trial):
-    """SIGKILL `node` once the target publisher reports `trial`."""
+def kill_at(probe, proc, trial):
+    """SIGKILL the process `proc` once the target publisher reports `trial`."""
     probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= trial, 60,
                      f"trial {trial}")
-    node.proc.send_signal(signal.SIGKILL)
-    node.proc.wait(10)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(10)
 
 
 def interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args, remap=None):
@@ -70,7 +70,7 @@ def test_learner_killed_and_resumed_from_its_checkpoint(launch, probe, tmp_path)
     learner = launch("learner", kind, **learner_args)
     tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
                 **PACED)
-    kill_at(probe, learner, 300)
+    kill_at(probe, learner.proc, 300)
     probe.spin_for(0.1)
     seen_at_kill = int(probe.get("target_publisher", "trial"))
     saved = tmp_path / "at_kill.npz"
@@ -193,7 +193,7 @@ def test_reward_node_killed_and_restarted(launch, probe, tmp_path):
     launch("learner", kind, seed=seed, diagnostics_period_s=0.2)
     tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
                 **PACED)
-    kill_at(probe, reward, 250)
+    kill_at(probe, reward.proc, 250)
     probe.spin_for(0.5)
     launch("reward", kind)
     assert tp.wait(120) == 0, tp.text()
@@ -245,7 +245,7 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
     probe.spin_for(1.0)
     nodes.append(launch("target_publisher", kind,
                         remap=direct if misses == "learner" else topics, **tp_args))
-    kill_at(probe, NodeLike(relay), 250)
+    kill_at(probe, relay, 250)
     # stuck: the side behind the dead relay never gets the reward, the publisher re-sends
     probe.spin_until(lambda: int(probe.get("target_publisher", "resends", 0)) >= 2, 30,
                      "re-sends")
@@ -256,13 +256,6 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
     tp = interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args, topics)
     assert int(probe.get("learner", "dropped_abandoned_action", 0)) == 0
     assert "re-sent on resume got reward" not in tp.text()
-
-
-class NodeLike:
-    """A plain subprocess where a test helper expects a launched node."""
-
-    def __init__(self, proc) -> None:
-        self.proc = proc
 
 
 def test_target_publisher_killed_and_restarted(launch, probe, tmp_path):
@@ -279,7 +272,7 @@ def test_target_publisher_killed_and_restarted(launch, probe, tmp_path):
     launch("reward", kind)
     launch("learner", kind, seed=seed, diagnostics_period_s=0.2)
     tp = launch("target_publisher", kind, **tp_args)
-    kill_at(probe, tp, 250)
+    kill_at(probe, tp.proc, 250)
     assert not out.exists()
     probe.spin_for(0.3)
     restarted = launch("target_publisher", kind, **tp_args)
