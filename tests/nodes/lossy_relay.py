@@ -1,6 +1,7 @@
 """Test helper: a relay that forwards raw/<topic> -> <topic> and, for a given fraction of the
 messages each, drops, duplicates, delays (5-30 ms) or reorders them (holds one until the
-next on that topic passes it, at most 30 ms).
+next on that topic passes it, at most 30 ms). Prints "matched subscriptions" / "matched
+publishers" once every one of its subscriptions / publishers has matched a peer.
 
     python lossy_relay.py FRACTION SEED topic:pkg/msg/Type ...
 """
@@ -26,6 +27,7 @@ def main() -> int:
     delayed: list[tuple[float, object, bytes]] = []
     held: dict[str, tuple[float, bytes]] = {}
     pubs = {}
+    subs = []
 
     def forward(topic: str, data: bytes) -> None:
         u = rng.random()
@@ -53,11 +55,18 @@ def main() -> int:
         pkg, _, name = type_name.split("/")
         cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
         pubs[topic] = node.create_publisher(cls, topic, QOS)
-        node.create_subscription(cls, f"raw/{topic}", lambda d, t=topic: forward(t, d), QOS,
-                                 raw=True)
+        subs.append(node.create_subscription(cls, f"raw/{topic}",
+                                             lambda d, t=topic: forward(t, d), QOS, raw=True))
+    said = set()
 
     def tick() -> None:
         now = time.monotonic()
+        # matched as this process sees it (a test may wait for these lines on stdout)
+        for what, ok in (("subscriptions", all(s.get_publisher_count() for s in subs)),
+                         ("publishers", all(p.get_subscription_count() for p in pubs.values()))):
+            if ok and what not in said:
+                said.add(what)
+                print(f"matched {what}", flush=True)
         for item in [d for d in delayed if d[0] <= now]:
             delayed.remove(item)
             item[1].publish(item[2])

@@ -228,21 +228,20 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
     topics = {t: f"{ns}/{t}" for t in ("target", "target_joints", "action", "reward")}
     # the reward node writes raw/<ns>/reward; one side reads it directly, the other through a
     # relay (to <ns>/reward) that is killed mid-run
+    relay_log = tmp_path / "relay.log"
     relay = subprocess.Popen(
         [sys.executable, str(REPO / "tests/nodes/lossy_relay.py"), "0", "1",
          f"{ns}/reward:sensor_msgs/msg/JointState"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, env=dict(os.environ))
+        stdout=open(relay_log, "w"), stderr=subprocess.STDOUT, env=dict(os.environ))
     direct = dict(topics, reward=f"raw/{ns}/reward")
     nodes = [launch("reward", kind, remap=direct),
              launch("learner", kind, remap=direct if misses != "learner" else topics,
                     reward_wait_s=600.0, **learner_args)]
     # the relay must carry the very first reward: start the trial clock once it has matched
-    readers = 1 if misses == "learner" else 2  # the relay, and the learner if it reads directly
-    probe.spin_until(lambda: probe.node.count_publishers(f"/{ns}/reward") >= 1
-                     and probe.node.count_publishers(f"/raw/{ns}/reward") >= 1
-                     and probe.node.count_subscribers(f"/raw/{ns}/reward") >= readers, 30,
-                     "relay")
-    probe.spin_for(1.0)
+    # the reward node and (if the learner reads through it) the learner, as the relay sees it
+    needed = ["matched subscriptions"] + (["matched publishers"] if misses == "learner" else [])
+    probe.spin_until(lambda: all(n in relay_log.read_text() for n in needed), 30, "relay")
+    probe.spin_for(0.5)
     nodes.append(launch("target_publisher", kind,
                         remap=direct if misses == "learner" else topics, **tp_args))
     kill_at(probe, relay, 250)
