@@ -92,29 +92,31 @@ class LeanExecutor(Executor):
             len(clients) + count.num_clients, len(services) + count.num_services,
             count.num_events, self._context.handle)
         self._entities = (subs, timers, clients, services, guards, waitables)
+        # what each wake-up needs, computed once per build: the handles to add, in order, and
+        # the entity behind each ready pointer
+        self._adds = [(add, [e.handle for e in group]) for add, group in (
+            (self._wait_set.add_subscription, subs), (self._wait_set.add_client, clients),
+            (self._wait_set.add_service, services), (self._wait_set.add_timer, timers),
+            (self._wait_set.add_guard_condition, guards + own_guards)) if group]
+        self._by_pointer = {kind: {e.handle.pointer: e for e in group} for kind, group in (
+            ("timer", timers), ("subscription", subs), ("guard_condition", guards),
+            ("client", clients), ("service", services)) if group}
+        self._own_pointers = {gc.handle.pointer for gc in own_guards}
 
     # -- spinning -----------------------------------------------------------------------------
     def spin_once(self, timeout_sec: Optional[float] = None) -> None:
-        """Wait up to timeout_sec (None: forever) and run every callback that is ready."""
+        """Wait up to timeout_sec (None: forever) and run every callback that is ready, in the
+        order timers, subscriptions, guard conditions, clients, services, waitables."""
         if self._is_shutdown:
             return
         if self._wait_set is None:
             self._build()
         ws = self._wait_set
-        subs, timers, clients, services, guards, waitables = self._entities
+        waitables = self._entities[5]
         ws.clear_entities()
-        for e in subs:
-            ws.add_subscription(e.handle)
-        for e in clients:
-            ws.add_client(e.handle)
-        for e in services:
-            ws.add_service(e.handle)
-        for e in timers:
-            ws.add_timer(e.handle)
-        for e in guards:
-            ws.add_guard_condition(e.handle)
-        ws.add_guard_condition(self._guard.handle)
-        ws.add_guard_condition(self._sigint_gc.handle)
+        for add, handles in self._adds:
+            for h in handles:
+                add(h)
         for w in waitables:
             w.add_to_wait_set(ws)
         if self._batch_period > 0 and timeout_sec != 0:  # a poll does not wait
@@ -125,62 +127,72 @@ class LeanExecutor(Executor):
         self._last_wake = time.monotonic()
         if self._is_shutdown:
             return
-        if not self._context.ok():
-            raise ExternalShutdownException()
+        by_pointer = self._by_pointer
         guards_ready = ws.get_ready_entities("guard_condition")
-        ready_waitables = [w for w in waitables if w.is_ready(ws)]
         live = None
-        if self._guard.handle.pointer in guards_ready:
-            # entities or nodes changed: rebuild before the next wait, and skip what is gone
-            self._wait_set = None
-            live = {id(e) for node in self.get_nodes() for group in (
-                node.subscriptions, node.timers, node.clients, node.services, node.guards,
-                node.waitables) for e in group}
-            subs, timers, clients, services, guards = (
-                [e for e in group if id(e) in live]
-                for group in (subs, timers, clients, services, guards))
+        if guards_ready and not self._own_pointers.isdisjoint(guards_ready):
+            # the context's shutdown and SIGINT trigger these guards (rclpy's Executor wakes
+            # itself on shutdown), so a shut down context is noticed here
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            if self._guard.handle.pointer in guards_ready:
+                # entities or nodes changed: rebuild before the next wait, skip what is gone
+                self._wait_set = None
+                live = {id(e) for node in self.get_nodes() for group in (
+                    node.subscriptions, node.timers, node.clients, node.services, node.guards,
+                    node.waitables) for e in group}
+        ready_waitables = [w for w in waitables if w.is_ready(ws)] if waitables else ()
+        if live is not None:
             ready_waitables = [w for w in ready_waitables if id(w) in live]
-        timers_ready = ws.get_ready_entities("timer")
-        for tmr in timers:
-            if tmr.handle.pointer in timers_ready and tmr.handle.is_timer_ready():
-                tmr.handle.call_timer()
-                _run(tmr.callback)
-        subs_ready = ws.get_ready_entities("subscription")
-        for sub in subs:
-            if sub.handle.pointer in subs_ready:
-                # batching: everything queued (bounded, so no subscription starves the rest)
-                for _ in range(_BATCH_TAKES if self._batch_period > 0 else 1):
-                    msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if msg_info is None:
-                        break
-                    if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                        _run(sub.callback, msg_info[0])
-                    else:
-                        _run(sub.callback, *msg_info)
-        for gc in guards:
-            if gc.handle.pointer in guards_ready and gc.callback is not None:
-                _run(gc.callback)
-        clients_ready = ws.get_ready_entities("client")
-        for cli in clients:
-            if cli.handle.pointer in clients_ready:
-                header, response = cli.handle.take_response(cli.srv_type.Response)
-                if header is not None:
-                    try:
-                        future = cli.get_pending_request(header.request_id.sequence_number)
-                    except KeyError:
-                        continue  # the request was cancelled
-                    future._set_executor(self)
-                    future.set_result(response)
-        services_ready = ws.get_ready_entities("service")
-        for srv in services:
-            if srv.handle.pointer in services_ready:
-                request, header = srv.handle.service_take_request(srv.srv_type.Request)
-                if header is not None:
-                    srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+        for kind in by_pointer:
+            ready = ws.get_ready_entities(kind) if kind != "guard_condition" else guards_ready
+            if not ready:
+                continue
+            entities = by_pointer[kind]
+            for pointer in ready:
+                entity = entities.get(pointer)
+                if entity is None or (live is not None and id(entity) not in live):
+                    continue
+                self._execute(kind, entity)
         for w in ready_waitables:
             _finish(w.execute(w.take_data()))
         if self._tasks:
             self._run_tasks()
+
+    def _execute(self, kind: str, entity) -> None:
+        """Take the ready entity's work and run its callback."""
+        if kind == "subscription":
+            sub = entity
+            # batching: everything queued (bounded, so no subscription starves the rest)
+            for _ in range(_BATCH_TAKES if self._batch_period > 0 else 1):
+                msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
+                if msg_info is None:
+                    break
+                if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                    _run(sub.callback, msg_info[0])
+                else:
+                    _run(sub.callback, *msg_info)
+        elif kind == "timer":
+            if entity.handle.is_timer_ready():
+                entity.handle.call_timer()
+                _run(entity.callback)
+        elif kind == "guard_condition":
+            if entity.callback is not None:
+                _run(entity.callback)
+        elif kind == "client":
+            header, response = entity.handle.take_response(entity.srv_type.Response)
+            if header is not None:
+                try:
+                    future = entity.get_pending_request(header.request_id.sequence_number)
+                except KeyError:
+                    return  # the request was cancelled
+                future._set_executor(self)
+                future.set_result(response)
+        else:  # service
+            request, header = entity.handle.service_take_request(entity.srv_type.Request)
+            if header is not None:
+                entity.send_response(entity.callback(request, entity.srv_type.Response()),
+                                     header)
 
     def _run_tasks(self) -> None:
         """Tasks queued with create_task (rclpy queues one per client response)."""
