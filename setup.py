@@ -28,6 +28,7 @@ setup(
             "learner = ssrl_ros.nodes.learner:main",
             "reward = ssrl_ros.nodes.reward:main",
             "recorder = ssrl_ros.nodes.recorder:main",
+            "container = ssrl_ros.nodes.container:main",
             "replay = ssrl_ros.cli.replay:main",
         ],
     },

@@ -2,7 +2,10 @@
 summarise the run, and stop everything cleanly.
 
     bringup --kind 6x6 --rule SSin --trials 20000 [--seed 0] [--params-file FILE]
-            [--set learner.c_sigma=0.5 ...]
+            [--set learner.c_sigma=0.5 ...] [--record [FILE] [--recorder-in NODE|own]]
+
+With --record the recorder runs in the reward node's process by default (nodes/container.py),
+where it costs the graph much less than in a process of its own.
 
 Stops all nodes on Ctrl-C (exit 130) and when one of them dies (its exit code is reported, exit
 1). DDS discovery is confined to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless
@@ -41,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="extra parameter override for one node, e.g. learner.c_sigma=0.5")
     p.add_argument("--record", nargs="?", const="", default=None, metavar="FILE",
                    help="record the run to MCAP (default runs/<kind>_<rule>_<time>.mcap)")
+    p.add_argument("--recorder-in", default="reward", choices=(*NODES, "own"),
+                   help="the process the recorder runs in: a node's (default reward: the "
+                   "recorder then costs the graph little) or its own")
     p.add_argument("--rewards-out", default=None, help="also keep the per-trial rewards (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -52,6 +58,25 @@ def node_command(node: str, params_file: str, overrides: dict[str, str]) -> list
     for k, v in overrides.items():
         cmd += ["-p", f"{k}:={v}"]
     return cmd
+
+
+def container_command(nodes: Sequence[str], params_file: str,
+                      overrides: dict[str, dict[str, str]]) -> list[str]:
+    """Several nodes in one process (nodes/container.py); each override set for its node."""
+    cmd = [sys.executable, "-m", "ssrl_ros.nodes.container", *nodes, "--ros-args",
+           "--params-file", params_file]
+    for node in nodes:
+        for k, v in overrides[node].items():
+            cmd += ["-p", f"{node}:{k}:={v}"]
+    return cmd
+
+
+def process_commands(processes: dict[str, list[str]], params_file: str,
+                     overrides: dict[str, dict[str, str]]) -> dict[str, list[str]]:
+    """The command of each process (name -> its nodes): a node's own, or a container's."""
+    return {name: node_command(nodes[0], params_file, overrides[nodes[0]]) if len(nodes) == 1
+            else container_command(nodes, params_file, overrides)
+            for name, nodes in processes.items()}
 
 
 def node_environment() -> dict[str, str]:
@@ -154,6 +179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
     overrides: dict[str, dict[str, str]] = {n: {"kind": args.kind} for n in NODES}
+    overrides["recorder"] = {}
     if args.seed is not None:
         overrides["target_publisher"]["seed"] = overrides["learner"]["seed"] = str(args.seed)
     if args.rule is not None:
@@ -168,9 +194,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"bringup: error: --set expects NODE.PARAM=VALUE, got '{item}'",
                   file=sys.stderr)
             return 2
-        if node not in NODES:
-            print(f"bringup: error: unknown node '{node}' (valid: {', '.join(NODES)})",
+        if node not in overrides:
+            print(f"bringup: error: unknown node '{node}' (valid: {', '.join(overrides)})",
                   file=sys.stderr)
+            return 2
+        if node == "recorder" and args.record is None:
+            print("bringup: error: recorder settings need --record", file=sys.stderr)
             return 2
         overrides[node][param] = value
 
@@ -178,7 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix="ssrl_bringup_"))
     rewards_file = Path(args.rewards_out) if args.rewards_out else work / "rewards.npz"
     overrides["target_publisher"]["rewards_out"] = str(rewards_file)
-    nodes = list(NODES)
+    processes = {n: [n] for n in NODES}  # process name -> the nodes it runs
     record_path = None
     if args.record is not None:
         record_path = args.record or time.strftime(
@@ -187,11 +216,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"bringup: error: {record_path} exists; recordings are never overwritten",
                   file=sys.stderr)
             return 2
-        overrides["recorder"] = {"output": os.path.abspath(record_path)}
+        overrides["recorder"]["output"] = os.path.abspath(record_path)
         overrides["target_publisher"]["min_subscribers"] = "2"
         overrides["target_publisher"]["wait_for_recorder"] = "true"
-        nodes.append("recorder")
-    commands = {n: node_command(n, params_file, overrides[n]) for n in nodes}
+        if args.recorder_in == "own":
+            processes["recorder"] = ["recorder"]
+        else:
+            host = args.recorder_in
+            processes[f"{host}+recorder"] = processes.pop(host) + ["recorder"]
+    commands = process_commands(processes, params_file, overrides)
+    clock = next(name for name, ns in processes.items() if "target_publisher" in ns)
     trials = args.trials or 20000
     bar = ProgressBar(trials, unit="trials", enabled=not args.quiet)
     print(f"bringup: {args.kind}, rule {args.rule or '(params file)'}, logs in {work}",
@@ -209,11 +243,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 time.sleep(0.1)
             status = graph.poll()
-            tp = status["target_publisher"]
+            tp = status[clock]
             if tp is not None:
                 if tp != 0:
-                    print(f"\nbringup: target_publisher exited with code {tp}:\n"
-                          f"{graph.tail('target_publisher')}", file=sys.stderr)
+                    print(f"\nbringup: {clock} exited with code {tp}:\n"
+                          f"{graph.tail(clock)}", file=sys.stderr)
                     code = 1
                 break
             crashed = {n: c for n, c in status.items() if c is not None}

@@ -12,6 +12,7 @@ wrong action and would advance the lockstep clock twice; with the stamp, every n
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from typing import Any, Callable, Sequence
@@ -267,25 +268,41 @@ def make_executor(**lean_options):
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Jazzy-style main: init, build the node, spin until it says it is done (a `done` future,
-    if it has one) or until Ctrl-C, then shut down cleanly. Returns the exit code."""
+    """Jazzy-style main of one node: see `run_nodes`."""
+    return run_nodes([factory], args)
+
+
+def shared_executor_options(nodes: Sequence[Node]) -> dict:
+    """One executor for several nodes: it batches its wake-ups only if every node asks for it
+    (a sink's batching would delay a protocol node's replies), by the shortest period asked."""
+    periods = [getattr(n, "executor_options", {}).get("batch_period_s", 0.0) for n in nodes]
+    return {"batch_period_s": min(periods)} if min(periods) > 0 else {}
+
+
+def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Jazzy-style main: init, build the nodes, spin them on one executor until one of them
+    says it is done (a `done` future, if it has one) or until Ctrl-C, then shut down cleanly:
+    each node's `close()` (if any) in reverse order. Returns the exit code."""
     from ..errors import SsrlError
 
     rclpy.init(args=args)
-    node = executor = None
+    nodes: list[Node] = []
+    executor = None
     code = 0
     try:
-        node = factory()
-        executor = make_executor(**getattr(node, "executor_options", {}))
-        executor.add_node(node)
-        done = getattr(node, "done", None)
-        if done is not None:
+        for factory in factories:
+            nodes.append(factory())
+        executor = make_executor(**shared_executor_options(nodes))
+        for node in nodes:
+            executor.add_node(node)
+        dones = [d for d in (getattr(n, "done", None) for n in nodes) if d is not None]
+        if dones:
             # Not spin_until_future_complete: rclpy's single-threaded executor adds a done
             # callback to the future on every iteration there, so memory grows per message
             # (found by benchmarks/soak.py: ~0.4 kB per trial).
-            while rclpy.ok() and not done.done():
+            while rclpy.ok() and not any(d.done() for d in dones):
                 executor.spin_once(timeout_sec=0.5)
-            code = int(done.result() or 0) if done.done() else 0
+            code = next((int(d.result() or 0) for d in dones if d.done()), 0)
         else:
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -300,10 +317,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     finally:
         if executor is not None:
             executor.shutdown()
-        if node is not None:
-            closer = getattr(node, "close", None)
-            if closer is not None:
-                closer()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with contextlib.ExitStack() as stack:  # every node is closed, even if one fails
+            stack.callback(rclpy.try_shutdown)
+            for node in nodes:
+                stack.callback(node.destroy_node)
+                closer = getattr(node, "close", None)
+                if closer is not None:
+                    stack.callback(closer)
     return code

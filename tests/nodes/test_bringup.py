@@ -62,7 +62,9 @@ def test_bringup_ctrl_c_stops_cleanly():
 
 def test_bringup_rejects_bad_arguments():
     for args, needle in ((["--kind", "9x9"], "unknown kind"), (["--rule", "XXnn"], "unknown rule"),
-                         (["--set", "planner.x=1"], "unknown node 'planner'")):
+                         (["--set", "planner.x=1"], "unknown node 'planner'"),
+                         (["--set", "recorder.batch_period_s=0.01"], "need --record"),
+                         (["--record", "--recorder-in", "planner"], "invalid choice")):
         p = bringup(*args)
         out, err = p.communicate(timeout=60)
         assert p.returncode == 2 and needle in err and "Traceback" not in err

@@ -12,7 +12,8 @@ import pytest
 
 from .conftest import REPO
 
-EXECUTABLES = ("target_publisher", "learner", "reward", "bringup", "ssrl")
+EXECUTABLES = ("target_publisher", "learner", "reward", "recorder", "container", "bringup",
+               "replay", "ssrl")
 
 
 def install_base() -> Path:
@@ -61,3 +62,9 @@ def test_installed_learner_starts_and_stops(tmp_path):
     assert "30x3: 30 inputs, 31 hidden, 3 outputs, rule RSni" in text, text
     proc.send_signal(signal.SIGINT)
     assert proc.wait(20) == 0
+
+
+def test_installed_container_names_its_nodes():
+    exe = install_base() / "lib/ssrl_ros/container"
+    out = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "reward" in out.stdout and "recorder" in out.stdout

@@ -27,21 +27,27 @@ def stamp(m):
     return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    d = tmp_path_factory.mktemp("rec")
+def record_run(d, recorder_in: str):
+    """A bringup run recorded by a recorder in the reward node's process or in its own."""
     path, rewards = d / "run.mcap", d / "rewards.npz"
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", "21x3",
                            "--rule", "RSin", "--seed", "4", "--trials", str(TRIALS), "--quiet",
-                           "--record", str(path), "--rewards-out", str(rewards)], env=env,
-                          capture_output=True, text=True, timeout=240)
+                           "--record", str(path), "--recorder-in", recorder_in,
+                           "--rewards-out", str(rewards)], env=env, capture_output=True,
+                          text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
     return path, np.load(rewards)["rewards"]
 
 
-def test_every_trial_recorded_once_in_protocol_order(recorded):
-    path, rewards = recorded
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    return record_run(tmp_path_factory.mktemp("rec"), "reward")  # bringup's default
+
+
+@pytest.mark.parametrize("recorder_in", ["reward", "own"])
+def test_every_trial_recorded_once_in_protocol_order(recorded, recorder_in, tmp_path):
+    path, rewards = recorded if recorder_in == "reward" else record_run(tmp_path, recorder_in)
     reader = make_reader(open(path, "rb"), decoder_factories=[DecoderFactory()])
     assert reader.get_summary() is not None  # finished: summary, statistics, index
     seen: dict[str, dict[int, list]] = {t: {} for t in
