@@ -128,11 +128,12 @@ def single_step() -> float:
     return statistics.median(samples)
 
 
-def bringup(kind: str, trials: int, record: Path | None = None) -> float:
+def bringup(kind: str, trials: int, record: Path | None = None,
+            recorder_in: str = "reward") -> float:
     cmd = [sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", kind, "--trials",
            str(trials), "--quiet"]
     if record is not None:
-        cmd += ["--record", str(record)]
+        cmd += ["--record", str(record), "--recorder-in", recorder_in]
     out = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=1800)
     m = re.search(r"= (\d+) trials/s", out.stdout)
     if out.returncode != 0 or not m:
@@ -227,13 +228,15 @@ def main() -> int:
     row("protocol skeleton, 3 processes, rclpy message objects", f"{skel_typed:.0f} trials/s")
     row("protocol skeleton, 3 processes, serialized (as the nodes)", f"{skel_raw:.0f} trials/s")
     # plain and recorded runs alternate, so a slow spell of the machine hits both alike
-    plain, rec, sizes = [], [], []
+    plain, rec, rec_own, sizes = [], [], [], []
     for i in range(pairs):
         plain.append(bringup("6x6", g_trials))
         rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}_{i}.mcap")
         try:
             rec.append(bringup("6x6", g_trials, rec_path))
             sizes.append(rec_path.stat().st_size)
+            rec_path.unlink()
+            rec_own.append(bringup("6x6", g_trials, rec_path, recorder_in="own"))
         finally:
             rec_path.unlink(missing_ok=True)
     p_med, r_med = statistics.median(plain), statistics.median(rec)
@@ -245,10 +248,14 @@ def main() -> int:
     row("  trials/s / serialized skeleton trials/s (the nodes' own cost)",
         f"{p_med / skel_raw:.2f}")
     spread = f" ({min(rec):.0f}-{max(rec):.0f})" if pairs > 1 else ""
-    row(f"bringup 6x6 with recording, median of {pairs}", f"{r_med:.0f} trials/s{spread}")
+    row(f"bringup 6x6 recorded (recorder in the reward process), median of {pairs}",
+        f"{r_med:.0f} trials/s{spread}")
     costs = [100 * (1 - r / p) for p, r in zip(plain, rec)]
     row("  recording cost (median of the pairs)", f"{statistics.median(costs):.0f} %",
         "<= 10 %")
+    costs_own = [100 * (1 - r / p) for p, r in zip(plain, rec_own)]
+    row("  recording cost, recorder in a process of its own",
+        f"{statistics.median(costs_own):.0f} %")
     row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
 
     print("scaling (6x6, 8 rules):")
