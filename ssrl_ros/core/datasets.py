@@ -317,19 +317,51 @@ def _to_unit_many(q, lower, upper, out):
         to_unit(q[k], lower, upper, out[k])
 
 
-def generate_dataset(kind: Kind, trials: int, rng: np.random.Generator,
-                     layout: PhaseLayout | None = None, robot: Robot | None = None) -> Dataset:
-    """One run's data set: `trials` fresh poses, phase A then phase B (change at trials // 2)."""
+@dataclass
+class PoseSample:
+    """One run's drawn joints and their end-effector poses: what every kind with the same
+    number of moving joints shares (the random draws do not depend on the kind, SPEC §2)."""
+
+    layout: PhaseLayout
+    n_joints: int
+    joints: np.ndarray  # (T, 6)
+    position: np.ndarray  # (T, 3)
+    quaternion: np.ndarray  # (T, 4)
+    change: int
+
+    @property
+    def trials(self) -> int:
+        return self.joints.shape[0]
+
+
+def draw_poses(n_joints: int, trials: int, rng: np.random.Generator,
+               layout: PhaseLayout | None = None, robot: Robot | None = None) -> PoseSample:
+    """`trials` fresh poses, phase A then phase B (change at trials // 2), `n_joints` moving."""
     if int(trials) < 2:
         raise ParameterError(f"trials must be >= 2 (one per phase), got {trials}")
     robot = robot or puma560()
     layout = layout or get_layout()
     trials = int(trials)
     change = trials // 2
-    q = _draw_joints(rng, robot, change, trials - change, layout, kind.n_joints)
+    q = _draw_joints(rng, robot, change, trials - change, layout, n_joints)
     pos, rot = robot.forward_kinematics(q)
-    quat = rotation_to_quaternion(rot)
-    x = Encoder(kind, layout).encode_many(pos, quat)
-    t = np.empty((trials, kind.n_joints))
-    _to_unit_many(q, robot.lower, robot.upper, t)
-    return Dataset(kind, layout, q, pos, quat, x, t, change)
+    return PoseSample(layout, n_joints, q, pos, rotation_to_quaternion(rot), change)
+
+
+def dataset_from_poses(kind: Kind, poses: PoseSample, robot: Robot | None = None) -> Dataset:
+    """A kind's data set on drawn poses: the encoded inputs and the scaled joint targets."""
+    if poses.n_joints != kind.n_joints:
+        raise ParameterError(f"kind {kind.name} moves {kind.n_joints} joints, the poses "
+                             f"{poses.n_joints}")
+    robot = robot or puma560()
+    x = Encoder(kind, poses.layout).encode_many(poses.position, poses.quaternion)
+    t = np.empty((poses.trials, kind.n_joints))
+    _to_unit_many(poses.joints, robot.lower, robot.upper, t)
+    return Dataset(kind, poses.layout, poses.joints, poses.position, poses.quaternion, x, t,
+                   poses.change)
+
+
+def generate_dataset(kind: Kind, trials: int, rng: np.random.Generator,
+                     layout: PhaseLayout | None = None, robot: Robot | None = None) -> Dataset:
+    """One run's data set: `trials` fresh poses, phase A then phase B (change at trials // 2)."""
+    return dataset_from_poses(kind, draw_poses(kind.n_joints, trials, rng, layout, robot), robot)

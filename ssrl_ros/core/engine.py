@@ -21,7 +21,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .datasets import Dataset, PhaseLayout, generate_dataset, get_kind, get_layout
+from .datasets import (Dataset, PhaseLayout, PoseSample, dataset_from_poses, draw_poses,
+                       generate_dataset, get_kind, get_layout)
 from .jit import kernel
 from .network import Parameters, init_parameters, lane_kernels, layer_sizes, rule_lanes
 from .robot import puma560
@@ -177,16 +178,20 @@ def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequ
                    hyper: HyperParameters, out: np.ndarray, layout: PhaseLayout | None = None,
                    hidden_units: int | None = None, chunk: int = NOISE_CHUNK,
                    buffers: dict | None = None,
-                   progress: Callable[[str, int], None] | None = None) -> None:
+                   progress: Callable[[str, int], None] | None = None,
+                   poses: PoseSample | None = None) -> None:
     """Every rule of `rules` on run `run`, rewards into out (len(rules), trials).
 
     Equal to `simulate(prepare_run(...), rule)` for each rule, bit for bit: the rules run as
     the lanes of one kernel call (they share x and z, SPEC §2), and the noise is drawn `chunk`
     trials at a time into a reused buffer (the draws are sequential, so the values are those
-    of one (T, K, J) draw)."""
+    of one (T, K, J) draw). `poses`, if given, are this run's `run_poses` for the kind's joint
+    count (kinds that move the same joints share them)."""
     kind = get_kind(kind_name)
     seeds = run_seeds(seed, run)
-    ds = generate_dataset(kind, trials, generator(seeds.data), layout)
+    if poses is None:
+        poses = run_poses(kind.n_joints, trials, seed, run, layout)
+    ds = dataset_from_poses(kind, poses)
     params = init_parameters(generator(seeds.init), kind.n_inputs, kind.n_joints, hidden_units)
     noise = generator(seeds.noise)
     lower, upper = _joint_range(kind.n_joints)
@@ -208,6 +213,12 @@ def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequ
         if progress is not None:
             for rule in rules:
                 progress(rule, stop - start)
+
+
+def run_poses(n_joints: int, trials: int, seed: int, run: int,
+              layout: PhaseLayout | None = None) -> PoseSample:
+    """The poses of run `run` (its data stream, SPEC §2) with `n_joints` moving joints."""
+    return draw_poses(n_joints, trials, generator(run_seeds(seed, run).data), layout)
 
 
 @dataclass
@@ -272,35 +283,40 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
                    workers: int | None = None) -> dict[str, np.ndarray]:
     """Rewards per kind, shape (rules, runs, trials), float64.
 
-    One job per run: generate its inputs, then run every rule on them. Jobs run on a thread
-    pool (numpy's generators and the kernels release the GIL); a few runs are in flight."""
+    One job per run and joint count: draw the run's poses once, then for each kind that moves
+    that many joints run every rule on them. Jobs run on a thread pool (numpy's generators and
+    the kernels release the GIL); a few are in flight."""
     workers = max(1, int(workers or os.cpu_count() or 1))
-    results: dict[str, np.ndarray] = {}
+    results = {kind: np.empty((len(cfg.rules), cfg.runs, cfg.trials)) for kind in cfg.kinds}
+    groups: dict[int, list[str]] = {}  # joint count -> the kinds that move that many joints
+    for kind in cfg.kinds:
+        groups.setdefault(get_kind(kind).n_joints, []).append(kind)
     lock = threading.Lock()
 
     local = threading.local()  # one noise buffer per worker thread, reused across runs
 
-    def job(kind: str, out: np.ndarray, run: int) -> None:
-        def report(rule: str, n: int) -> None:
-            if progress is not None:
-                with lock:
-                    progress(kind, rule, n)
-
+    def job(n_joints: int, run: int) -> None:
+        poses = run_poses(n_joints, cfg.trials, cfg.seed, run, cfg.layout)
         # a contiguous (rules, trials) block: one compiled variant of the loop for every run
         if not hasattr(local, "rewards"):
             local.rewards = np.empty((len(cfg.rules), cfg.trials))
         rewards = local.rewards
-        simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, rewards,
-                       cfg.layout, cfg.hidden_units, buffers=local.__dict__, progress=report)
-        out[:, run] = rewards
+        for kind in groups[n_joints]:
+            def report(rule: str, n: int, kind: str = kind) -> None:
+                if progress is not None:
+                    with lock:
+                        progress(kind, rule, n)
+
+            simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, rewards,
+                           cfg.layout, cfg.hidden_units, buffers=local.__dict__,
+                           progress=report, poses=poses)
+            results[kind][:, run] = rewards
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         inflight: deque[Future] = deque()
-        for kind in cfg.kinds:
-            out = np.empty((len(cfg.rules), cfg.runs, cfg.trials))
-            results[kind] = out
-            for run in range(cfg.runs):
-                inflight.append(pool.submit(job, kind, out, run))
+        for run in range(cfg.runs):
+            for n_joints in groups:
+                inflight.append(pool.submit(job, n_joints, run))
                 while len(inflight) > 2 * workers:
                     inflight.popleft().result()
         while inflight:

@@ -76,44 +76,38 @@ def _dh_chain(q, a, d, ca, sa, pos, rot):
 
 def rotation_to_quaternion(rot: np.ndarray) -> np.ndarray:
     """Unit quaternions (N, 4) as (x, y, z, w) with w >= 0, from rotation matrices (N, 3, 3)."""
-    rot = np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3)
-    m = rot
-    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
-    # Shepperd: pick the largest of 4w^2, 4x^2, 4y^2, 4z^2 for numerical stability.
-    cand = np.stack(
-        [1 + tr, 1 + 2 * m[:, 0, 0] - tr, 1 + 2 * m[:, 1, 1] - tr, 1 + 2 * m[:, 2, 2] - tr], axis=1
-    )
-    best = np.argmax(cand, axis=1)
+    rot = np.ascontiguousarray(np.asarray(rot, dtype=np.float64).reshape(-1, 3, 3))
     quat = np.empty((rot.shape[0], 4))
-    for case in range(4):
-        sel = best == case
-        if not np.any(sel):
-            continue
-        r = m[sel]
-        s = 2.0 * np.sqrt(np.maximum(cand[sel, case], 0.0))
+    _quaternions(rot, quat)
+    return quat
+
+
+@kernel
+def _quaternions(rot, quat):
+    """Shepperd's method: from the largest of 4w^2, 4x^2, 4y^2, 4z^2 (numerically stable)."""
+    for n in range(rot.shape[0]):
+        m00, m01, m02 = rot[n, 0, 0], rot[n, 0, 1], rot[n, 0, 2]
+        m10, m11, m12 = rot[n, 1, 0], rot[n, 1, 1], rot[n, 1, 2]
+        m20, m21, m22 = rot[n, 2, 0], rot[n, 2, 1], rot[n, 2, 2]
+        tr = m00 + m11 + m22
+        case, largest = 0, 1.0 + tr
+        for c, value in ((1, 1.0 + 2.0 * m00 - tr), (2, 1.0 + 2.0 * m11 - tr),
+                         (3, 1.0 + 2.0 * m22 - tr)):
+            if value > largest:
+                case, largest = c, value
+        s = 2.0 * math.sqrt(max(largest, 0.0))
         if case == 0:
-            w = s / 4
-            x = (r[:, 2, 1] - r[:, 1, 2]) / s
-            y = (r[:, 0, 2] - r[:, 2, 0]) / s
-            z = (r[:, 1, 0] - r[:, 0, 1]) / s
+            w, x, y, z = s / 4, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
         elif case == 1:
-            x = s / 4
-            w = (r[:, 2, 1] - r[:, 1, 2]) / s
-            y = (r[:, 0, 1] + r[:, 1, 0]) / s
-            z = (r[:, 0, 2] + r[:, 2, 0]) / s
+            w, x, y, z = (m21 - m12) / s, s / 4, (m01 + m10) / s, (m02 + m20) / s
         elif case == 2:
-            y = s / 4
-            w = (r[:, 0, 2] - r[:, 2, 0]) / s
-            x = (r[:, 0, 1] + r[:, 1, 0]) / s
-            z = (r[:, 1, 2] + r[:, 2, 1]) / s
+            w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, s / 4, (m12 + m21) / s
         else:
-            z = s / 4
-            w = (r[:, 1, 0] - r[:, 0, 1]) / s
-            x = (r[:, 0, 2] + r[:, 2, 0]) / s
-            y = (r[:, 1, 2] + r[:, 2, 1]) / s
-        quat[sel] = np.stack([x, y, z, w], axis=1)
-    quat *= np.where(quat[:, 3:4] < 0, -1.0, 1.0)
-    return quat / np.linalg.norm(quat, axis=1, keepdims=True)
+            w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, s / 4
+        if w < 0:
+            w, x, y, z = -w, -x, -y, -z
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        quat[n, 0], quat[n, 1], quat[n, 2], quat[n, 3] = x / norm, y / norm, z / norm, w / norm
 
 
 @functools.lru_cache(maxsize=None)

@@ -139,3 +139,36 @@ def test_bad_phase_intervals(a, b):
 def test_unknown_kind_names_the_valid_ones():
     with pytest.raises(UnknownKindError, match="3x3, 6x3, 6x6, 21x3, 30x3, 24x6"):
         ds.get_kind("7x7")
+
+
+def test_kinds_moving_the_same_joints_share_the_drawn_poses():
+    """One draw per run serves every kind with that joint count: the same data as each kind's
+    own generation from the run's data stream, and a kind of another joint count is refused."""
+    seq = run_seeds(3, 1).data
+    poses = ds.draw_poses(3, 400, generator(seq))
+    for name in ("3x3", "6x3", "21x3", "30x3"):
+        kind = ds.get_kind(name)
+        own = ds.generate_dataset(kind, 400, generator(seq))
+        shared = ds.dataset_from_poses(kind, poses)
+        for field in ("joints", "position", "quaternion", "inputs", "targets"):
+            np.testing.assert_array_equal(getattr(shared, field), getattr(own, field))
+    with pytest.raises(ParameterError, match="moves 6 joints"):
+        ds.dataset_from_poses(ds.get_kind("6x6"), poses)
+
+
+def test_quaternions_rebuild_their_rotations_in_every_case_of_shepperds_method():
+    from scipy.spatial.transform import Rotation
+
+    half_turns = [np.diag(d) for d in ([1, -1, -1], [-1, 1, -1], [-1, -1, 1])]  # x, y, z cases
+    rot = np.concatenate([np.eye(3)[None], np.array(half_turns),
+                          Rotation.random(2000, random_state=3).as_matrix()])
+    quat = rotation_to_quaternion(rot)
+    assert np.all(quat[:, 3] >= 0)
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-15)
+    x, y, z, w = quat.T
+    rebuilt = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], 1)
+    np.testing.assert_allclose(rebuilt, rot, atol=1e-12)
+    np.testing.assert_array_equal(np.abs(quat[1:4, :3]), np.eye(3))  # the half turns

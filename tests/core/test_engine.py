@@ -48,8 +48,9 @@ def test_no_nan_sigma_non_negative_rewards_in_range_over_20000_trials(kind, rule
 
 
 def test_batch_equals_single_networks_for_all_rules():
-    cfg = ExperimentConfig(kinds=["6x6", "30x3"], rules=list(RULE_NAMES), runs=2, trials=300,
-                           seed=4)
+    # two kinds per joint count: the engine draws a run's poses once for both
+    cfg = ExperimentConfig(kinds=["6x6", "30x3", "24x6", "3x3"], rules=list(RULE_NAMES), runs=2,
+                           trials=300, seed=4)
     batch = run_experiment(cfg, workers=2)
     for kind in cfg.kinds:
         for i, rule in enumerate(cfg.rules):
