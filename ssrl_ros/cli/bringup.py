@@ -33,7 +33,8 @@ NODES = ("target_publisher", "learner", "reward")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="bringup", description="Run the ssrl_ros graph (three node processes).")
+    p = OneLineParser(prog="bringup", description="Run the ssrl_ros graph: its three nodes, each in "
+                         "a process of its own, and with --record a recorder.")
     p.add_argument("--kind", default="6x6", help="data-set kind (default 6x6)")
     p.add_argument("--rule", default=None, help="learner rule (default: the params file's)")
     p.add_argument("--trials", type=int, default=None, help="trials (default: params file)")
@@ -44,9 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="extra parameter override for one node, e.g. learner.c_sigma=0.5")
     p.add_argument("--record", nargs="?", const="", default=None, metavar="FILE",
                    help="record the run to MCAP (default runs/<kind>_<rule>_<time>.mcap)")
-    p.add_argument("--recorder-in", default="reward", choices=(*NODES, "own"),
-                   help="the process the recorder runs in: a node's (default reward: the "
-                   "recorder then costs the graph little) or its own")
+    p.add_argument("--recorder-in", default=None, choices=(*NODES, "own"),
+                   help="with --record: the process the recorder runs in, a node's (default "
+                   "reward: the recorder then costs the graph little) or its own")
     p.add_argument("--rewards-out", default=None, help="also keep the per-trial rewards (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -89,7 +90,7 @@ def node_environment() -> dict[str, str]:
 
 
 class Graph:
-    """The three node processes."""
+    """The graph's node processes (three, or four with a recorder of its own)."""
 
     def __init__(self, commands: dict[str, list[str]], log_dir: Path):
         self.procs: dict[str, subprocess.Popen] = {}
@@ -105,12 +106,23 @@ class Graph:
     def poll(self) -> dict[str, int | None]:
         return {n: p.poll() for n, p in self.procs.items()}
 
-    def stop(self, timeout: float = 5.0) -> None:
-        for p in self.procs.values():
+    def stop(self, timeout: float = 5.0, last: Sequence[str] = (), grace: float = 0.5) -> None:
+        """SIGINT every process; the `last` ones (a recorder's) `grace` seconds after the
+        others have exited, so that they still take what was in flight."""
+        self._interrupt([p for n, p in self.procs.items() if n not in last], timeout)
+        rest = [p for n, p in self.procs.items() if n in last]
+        if rest:
+            time.sleep(grace)
+            self._interrupt(rest, timeout)
+
+    @staticmethod
+    def _interrupt(procs: list[subprocess.Popen], timeout: float) -> None:
+        """SIGINT, wait, and kill what outlives `timeout`."""
+        for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
         deadline = time.monotonic() + timeout
-        for p in self.procs.values():
+        for p in procs:
             try:
                 p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
@@ -198,10 +210,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"bringup: error: unknown node '{node}' (valid: {', '.join(overrides)})",
                   file=sys.stderr)
             return 2
-        if node == "recorder" and args.record is None:
-            print("bringup: error: recorder settings need --record", file=sys.stderr)
+        if node == "recorder" and (args.record is None or param == "output"):
+            print("bringup: error: recorder settings need --record (and the file is "
+                  "--record FILE)", file=sys.stderr)
             return 2
         overrides[node][param] = value
+
+    if args.recorder_in is not None and args.record is None:
+        print("bringup: error: --recorder-in needs --record", file=sys.stderr)
+        return 2
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     work = Path(tempfile.mkdtemp(prefix="ssrl_bringup_"))
@@ -222,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.recorder_in == "own":
             processes["recorder"] = ["recorder"]
         else:
-            host = args.recorder_in
+            host = args.recorder_in or "reward"
             processes[f"{host}+recorder"] = processes.pop(host) + ["recorder"]
     commands = process_commands(processes, params_file, overrides)
     clock = next(name for name, ns in processes.items() if "target_publisher" in ns)
@@ -261,7 +278,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("\nbringup: interrupted, stopping the nodes", file=sys.stderr)
         code = 130
     finally:
-        graph.stop()
+        graph.stop(last=[n for n, ns in processes.items() if "recorder" in ns])
         if node is not None:
             node.destroy_node()
             rclpy_mod.try_shutdown()

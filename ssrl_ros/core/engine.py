@@ -191,6 +191,9 @@ def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequ
     seeds = run_seeds(seed, run)
     if poses is None:
         poses = run_poses(kind.n_joints, trials, seed, run, layout)
+    elif poses.trials != int(trials) or poses.layout.key() != (layout or get_layout()).key():
+        raise ParameterError(f"poses of {poses.trials} trials ({poses.layout.name}) given for "
+                             f"{trials} trials ({(layout or get_layout()).name})")
     ds = dataset_from_poses(kind, poses)
     params = init_parameters(generator(seeds.init), kind.n_inputs, kind.n_joints, hidden_units)
     noise = generator(seeds.noise)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import time
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -272,6 +273,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     return run_nodes([factory], args)
 
 
+DRAIN_S = 0.2  # after a node is done, the other nodes of its process still spin this long
+
+
 def shared_executor_options(nodes: Sequence[Node]) -> dict:
     """One executor for several nodes: it batches its wake-ups only if every node asks for it
     (a sink's batching would delay a protocol node's replies), by the shortest period asked."""
@@ -303,6 +307,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             while rclpy.ok() and not any(d.done() for d in dones):
                 executor.spin_once(timeout_sec=0.5)
             code = next((int(d.result() or 0) for d in dones if d.done()), 0)
+            end = time.monotonic() + (DRAIN_S if len(nodes) > 1 else 0.0)
+            while rclpy.ok() and time.monotonic() < end:  # e.g. a composed recorder's last
+                executor.spin_once(timeout_sec=0.05)  # messages, published just before
         else:
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -315,13 +322,13 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             raise
         code = 0  # Ctrl-C while starting up: rclpy shut the context down under us
     finally:
-        if executor is not None:
-            executor.shutdown()
-        with contextlib.ExitStack() as stack:  # every node is closed, even if one fails
+        with contextlib.ExitStack() as stack:  # every step runs, last pushed first
             stack.callback(rclpy.try_shutdown)
             for node in nodes:
                 stack.callback(node.destroy_node)
                 closer = getattr(node, "close", None)
                 if closer is not None:
                     stack.callback(closer)
+            if executor is not None:
+                stack.callback(executor.shutdown)
     return code

@@ -39,6 +39,9 @@ class LeanExecutor(Executor):
         self._handles: ExitStack | None = None
         self._wait_set = None
         self._entities: tuple = ()
+        self._adds: list = []
+        self._by_pointer: dict = {}
+        self._own_pointers: set = set()
         self._batch_period = float(batch_period_s)
         self._last_wake = 0.0
 
@@ -47,6 +50,7 @@ class LeanExecutor(Executor):
         # the wait set first, while the context and entity handles it refers to are still held
         # (as rclpy's executor does); freed afterwards it can touch a finalized context
         ws, self._wait_set = self._wait_set, None
+        self._adds, self._by_pointer = [], {}
         if ws is not None:
             ws.destroy_when_not_in_use()
         del ws
@@ -94,10 +98,12 @@ class LeanExecutor(Executor):
         self._entities = (subs, timers, clients, services, guards, waitables)
         # what each wake-up needs, computed once per build: the handles to add, in order, and
         # the entity behind each ready pointer
+        # (unbound methods: a bound one would keep a replaced wait set alive past _release)
+        ws_type = type(self._wait_set)
         self._adds = [(add, [e.handle for e in group]) for add, group in (
-            (self._wait_set.add_subscription, subs), (self._wait_set.add_client, clients),
-            (self._wait_set.add_service, services), (self._wait_set.add_timer, timers),
-            (self._wait_set.add_guard_condition, guards + own_guards)) if group]
+            (ws_type.add_subscription, subs), (ws_type.add_client, clients),
+            (ws_type.add_service, services), (ws_type.add_timer, timers),
+            (ws_type.add_guard_condition, guards + own_guards)) if group]
         self._by_pointer = {kind: {e.handle.pointer: e for e in group} for kind, group in (
             ("timer", timers), ("subscription", subs), ("guard_condition", guards),
             ("client", clients), ("service", services)) if group}
@@ -116,7 +122,7 @@ class LeanExecutor(Executor):
         ws.clear_entities()
         for add, handles in self._adds:
             for h in handles:
-                add(h)
+                add(ws, h)
         for w in waitables:
             w.add_to_wait_set(ws)
         if self._batch_period > 0 and timeout_sec != 0:  # a poll does not wait

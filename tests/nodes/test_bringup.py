@@ -64,6 +64,8 @@ def test_bringup_rejects_bad_arguments():
     for args, needle in ((["--kind", "9x9"], "unknown kind"), (["--rule", "XXnn"], "unknown rule"),
                          (["--set", "planner.x=1"], "unknown node 'planner'"),
                          (["--set", "recorder.batch_period_s=0.01"], "need --record"),
+                         (["--record", "--set", "recorder.output=x.mcap"], "--record FILE"),
+                         (["--recorder-in", "own"], "--recorder-in needs --record"),
                          (["--record", "--recorder-in", "planner"], "invalid choice")):
         p = bringup(*args)
         out, err = p.communicate(timeout=60)

@@ -1,11 +1,13 @@
 """Recordings of real runs: content, format, signals, replay and reports."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -37,6 +39,9 @@ def record_run(d, recorder_in: str):
                            "--rewards-out", str(rewards)], env=env, capture_output=True,
                           text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
+    logs = Path(re.search(r"logs in (\S+)", proc.stderr).group(1))
+    process = "recorder" if recorder_in == "own" else f"{recorder_in}+recorder"
+    assert "recording" in (logs / f"{process}.log").read_text()  # it ran where it was told
     return path, np.load(rewards)["rewards"]
 
 
@@ -45,7 +50,7 @@ def recorded(tmp_path_factory):
     return record_run(tmp_path_factory.mktemp("rec"), "reward")  # bringup's default
 
 
-@pytest.mark.parametrize("recorder_in", ["reward", "own"])
+@pytest.mark.parametrize("recorder_in", ["reward", "own", "target_publisher"])
 def test_every_trial_recorded_once_in_protocol_order(recorded, recorder_in, tmp_path):
     path, rewards = recorded if recorder_in == "reward" else record_run(tmp_path, recorder_in)
     reader = make_reader(open(path, "rb"), decoder_factories=[DecoderFactory()])
@@ -56,7 +61,7 @@ def test_every_trial_recorded_once_in_protocol_order(recorded, recorder_in, tmp_
         if channel.topic in seen:
             seen[channel.topic].setdefault(stamp(msg), []).append((message.publish_time, msg))
     stamps = sorted(seen["/target"])
-    assert len(stamps) == TRIALS
+    assert len(stamps) == TRIALS, {t: len(v) for t, v in seen.items()}
     for topic, by_stamp in seen.items():
         assert sorted(by_stamp) == stamps, topic
         assert all(len(v) == 1 for v in by_stamp.values()), f"{topic}: a trial twice"
