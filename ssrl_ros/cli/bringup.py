@@ -33,8 +33,8 @@ NODES = ("target_publisher", "learner", "reward")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="bringup", description="Run the ssrl_ros graph: its three nodes, each in "
-                         "a process of its own, and with --record a recorder.")
+    p = OneLineParser(prog="bringup", description="Run the ssrl_ros graph: its three nodes, "
+                      "each in a process of its own, and with --record a recorder.")
     p.add_argument("--kind", default="6x6", help="data-set kind (default 6x6)")
     p.add_argument("--rule", default=None, help="learner rule (default: the params file's)")
     p.add_argument("--trials", type=int, default=None, help="trials (default: params file)")
