@@ -129,9 +129,9 @@ def single_step() -> float:
 
 
 def bringup(kind: str, trials: int, record: Path | None = None,
-            recorder_in: str = "reward") -> float:
+            recorder_in: str = "reward", compose: bool = False) -> float:
     cmd = [sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", kind, "--trials",
-           str(trials), "--quiet"]
+           str(trials), "--quiet"] + (["--compose"] if compose else [])
     if record is not None:
         cmd += ["--record", str(record), "--recorder-in", recorder_in]
     out = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=1800)
@@ -228,9 +228,10 @@ def main() -> int:
     row("protocol skeleton, 3 processes, rclpy message objects", f"{skel_typed:.0f} trials/s")
     row("protocol skeleton, 3 processes, serialized (as the nodes)", f"{skel_raw:.0f} trials/s")
     # plain and recorded runs alternate, so a slow spell of the machine hits both alike
-    plain, rec, rec_own, sizes = [], [], [], []
+    plain, rec, rec_own, sizes, composed = [], [], [], [], []
     for i in range(pairs):
         plain.append(bringup("6x6", g_trials))
+        composed.append(bringup("6x6", g_trials, compose=True))
         rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}_{i}.mcap")
         try:
             rec.append(bringup("6x6", g_trials, rec_path))
@@ -257,6 +258,11 @@ def main() -> int:
     row("  recording cost, recorder in a process of its own",
         f"{statistics.median(costs_own):.0f} %")
     row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
+    c_med = statistics.median(composed)
+    spread = f" ({min(composed):.0f}-{max(composed):.0f})" if pairs > 1 else ""
+    row(f"bringup 6x6 --compose (all nodes in one process), median of {pairs}",
+        f"{c_med:.0f} trials/s{spread}")
+    row("  --compose / three processes", f"{c_med / p_med:.1f}x")
 
     print("scaling (6x6, 8 rules):")
     for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],

@@ -5,7 +5,8 @@ summarise the run, and stop everything cleanly.
             [--set learner.c_sigma=0.5 ...] [--record [FILE] [--recorder-in NODE|own]]
 
 With --record the recorder runs in the reward node's process by default (nodes/container.py),
-where it costs the graph much less than in a process of its own.
+where it costs the graph much less than in a process of its own. --compose runs every node in
+one process.
 
 Stops all nodes on Ctrl-C (exit 130) and when one of them dies (its exit code is reported, exit
 1). DDS discovery is confined to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless
@@ -48,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--recorder-in", default=None, choices=(*NODES, "own"),
                    help="with --record: the process the recorder runs in, a node's (default "
                    "reward: the recorder then costs the graph little) or its own")
+    p.add_argument("--compose", action="store_true",
+                   help="run all nodes in one process (nodes/container.py): the same nodes and "
+                   "results, messages delivered in-process by DDS, several times faster")
     p.add_argument("--rewards-out", default=None, help="also keep the per-trial rewards (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -224,7 +228,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix="ssrl_bringup_"))
     rewards_file = Path(args.rewards_out) if args.rewards_out else work / "rewards.npz"
     overrides["target_publisher"]["rewards_out"] = str(rewards_file)
-    processes = {n: [n] for n in NODES}  # process name -> the nodes it runs
+    # process name -> the nodes it runs
+    processes = {"+".join(NODES): list(NODES)} if args.compose else {n: [n] for n in NODES}
     record_path = None
     if args.record is not None:
         record_path = args.record or time.strftime(
@@ -239,7 +244,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.recorder_in == "own":
             processes["recorder"] = ["recorder"]
         else:
-            host = args.recorder_in or "reward"
+            host = next(name for name, ns in processes.items()
+                        if (args.recorder_in or "reward") in ns)
             processes[f"{host}+recorder"] = processes.pop(host) + ["recorder"]
     commands = process_commands(processes, params_file, overrides)
     clock = next(name for name, ns in processes.items() if "target_publisher" in ns)

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from .conftest import REPO
 
@@ -36,6 +37,32 @@ def test_bringup_runs_to_completion_and_summarises(tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "r.npz")["rewards"],
                                   simulate(prepare_run("3x3", 400, 2, 0), "SSnn").rewards)
     assert set(node_processes()) <= before  # nothing left running
+
+
+def test_composed_graph_in_one_process_gives_the_same_run_and_recording(tmp_path):
+    """--compose: every node (and the recorder) in one process; the same rewards as the batch
+    engine, every trial recorded once."""
+    import re
+
+    import numpy as np
+
+    from ssrl_ros.core.engine import prepare_run, simulate
+    from ssrl_ros.io.recording import read_messages
+
+    p = bringup("--kind", "3x3", "--rule", "SSnn", "--trials", "400", "--seed", "2", "--quiet",
+                "--compose", "--record", str(tmp_path / "run.mcap"),
+                "--rewards-out", str(tmp_path / "r.npz"))
+    out, err = p.communicate(timeout=180)
+    assert p.returncode == 0, err
+    np.testing.assert_array_equal(np.load(tmp_path / "r.npz")["rewards"],
+                                  simulate(prepare_run("3x3", 400, 2, 0), "SSnn").rewards)
+    logs = sorted(f.name for f in Path(re.search(r"logs in (\S+)", err).group(1)).iterdir()
+                  if f.suffix == ".log")
+    assert logs == ["target_publisher+learner+reward+recorder.log"]
+    counts: dict[str, int] = {}
+    for topic, _, _ in read_messages(tmp_path / "run.mcap"):
+        counts[topic] = counts.get(topic, 0) + 1
+    assert all(counts.get(t) == 400 for t in ("/target", "/target_joints", "/action", "/reward"))
 
 
 def test_bringup_stops_everything_when_a_node_crashes():
