@@ -38,7 +38,7 @@ class LeanExecutor(Executor):
         super().__init__(context=context)
         self._handles: ExitStack | None = None
         self._wait_set = None
-        self._entities: tuple = ()
+        self._waitables: list = []
         self._adds: list = []
         self._by_pointer: dict = {}
         self._own_pointers: set = set()
@@ -95,7 +95,7 @@ class LeanExecutor(Executor):
             + count.num_guard_conditions, len(timers) + count.num_timers,
             len(clients) + count.num_clients, len(services) + count.num_services,
             count.num_events, self._context.handle)
-        self._entities = (subs, timers, clients, services, guards, waitables)
+        self._waitables = waitables
         # what each wake-up needs, computed once per build: the handles to add, in order, and
         # the entity behind each ready pointer
         # (unbound methods: a bound one would keep a replaced wait set alive past _release)
@@ -118,7 +118,7 @@ class LeanExecutor(Executor):
         if self._wait_set is None:
             self._build()
         ws = self._wait_set
-        waitables = self._entities[5]
+        waitables = self._waitables
         ws.clear_entities()
         for add, handles in self._adds:
             for h in handles:
