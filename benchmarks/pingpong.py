@@ -10,38 +10,33 @@ SingleThreadedExecutor, so the two numbers separate the middleware from the exec
 import sys
 import time
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+
+from rosnode import node_on
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def main() -> int:
     role = sys.argv[1]
-    rclpy.init()
-    node = rclpy.create_node(f"bench_{role}")
     if "lean" in sys.argv[2:]:
-        from ssrl_ros.nodes.executor import LeanExecutor
-
-        ex = LeanExecutor()
+        from ssrl_ros.nodes.executor import LeanExecutor as make_executor
     else:
-        ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    if role == "pong":
-        pub = node.create_publisher(JointState, "pong", QOS)
-        node.create_subscription(JointState, "ping", pub.publish, QOS)
-        try:
+        make_executor = SingleThreadedExecutor
+    with node_on(f"bench_{role}", make_executor) as (node, ex):
+        if role == "pong":
+            pub = node.create_publisher(JointState, "pong", QOS)
+            node.create_subscription(JointState, "ping", pub.publish, QOS)
             ex.spin()
-        except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-            pass
-        finally:
-            ex.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown()
-        return 0
-    seconds = float(sys.argv[2])
+        else:
+            print(f"{ping(node, ex, float(sys.argv[2])):.1f}", flush=True)
+    return 0
+
+
+def ping(node, ex, seconds: float) -> float:
+    """Round trips per second over `seconds`, one ping in flight."""
     pub = node.create_publisher(JointState, "ping", QOS)
     count = [0]
     msg = JointState(name=["a"] * 6, position=[0.0] * 6)
@@ -64,11 +59,7 @@ def main() -> int:
     start, first = time.monotonic(), count[0]
     while time.monotonic() - start < seconds:
         ex.spin_once(timeout_sec=0.1)
-    print(f"{(count[0] - first) / (time.monotonic() - start):.1f}", flush=True)
-    ex.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown()
-    return 0
+    return (count[0] - first) / (time.monotonic() - start)
 
 
 if __name__ == "__main__":

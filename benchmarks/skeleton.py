@@ -16,7 +16,6 @@ import struct
 import sys
 import time
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -24,6 +23,8 @@ from sensor_msgs.msg import JointState
 from ssrl_ros.nodes.common import (QOS, TOPIC_ACTION, TOPIC_REWARD, TOPIC_TARGET,
                                    TOPIC_TARGET_JOINTS, no_events)
 from ssrl_ros.nodes.executor import LeanExecutor
+
+from rosnode import node_on
 
 NAMES = ["waist", "shoulder", "elbow", "wrist_roll", "wrist_bend", "wrist_swivel"]
 
@@ -106,22 +107,12 @@ def clock(node, ex, raw: bool, seconds: float) -> float:
 
 def main() -> int:
     role, raw = sys.argv[1], sys.argv[2] == "raw"
-    rclpy.init()
-    node = rclpy.create_node(f"skeleton_{role}")
-    ex = LeanExecutor()
-    ex.add_node(node)
-    try:
+    with node_on(f"skeleton_{role}", LeanExecutor) as (node, ex):
         if role == "clock":
             print(f"{clock(node, ex, raw, float(sys.argv[3])):.1f}", flush=True)
         else:
             {"learner": learner, "reward": reward}[role](node, raw)
             ex.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 
