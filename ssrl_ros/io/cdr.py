@@ -114,7 +114,19 @@ def decode_joint_state(data: bytes) -> JointStateData:
     return JointStateData(key, names, position)
 
 
+_POSE_HEAD = struct.Struct("<iII")  # stamp, frame_id length
+_POSE_VALUES = struct.Struct("<7d")
+
+
 def decode_pose_stamped(data: bytes) -> PoseData:
+    if data[:2] == CDR_LE and len(data) >= 16:
+        # little-endian, as every ROS 2 publisher on x86 and ARM writes it: the same reads as
+        # below, with two precompiled structs (the frame_id is skipped; padding is not read)
+        sec, nanosec, n = _POSE_HEAD.unpack_from(data, 4)
+        at = 16 + n + (-(12 + n) % 8)  # the doubles are 8-aligned in the payload
+        if nanosec < 1_000_000_000 and at + _POSE_VALUES.size <= len(data):
+            values = _POSE_VALUES.unpack_from(data, at)
+            return PoseData(stamp_key_of(sec, nanosec), values[:3], values[3:])
     r = _Reader(data)
     key = r.header_key()
     values = r.doubles(7)
@@ -129,6 +141,8 @@ def _string(s: str, offset: int) -> bytes:
 
 
 _NO_FRAME = _string("", 8)  # frame_id "" right after the stamp
+_STAMP = struct.Struct("<iI")
+_EMPTY_TAIL = struct.pack("<II", 0, 0)  # empty velocity and effort
 
 
 class JointStateEncoder:
@@ -145,15 +159,36 @@ class JointStateEncoder:
             offset += len(s)
         self._names = body
         self._after_names = offset  # the position count goes here (4-aligned)
+        # the layout encode() writes with one position per name, for decode_exact: fixed
+        # bytes from the frame_id to the positions, then the positions, then the empty tail
+        n = len(self.names)
+        self._fixed = _NO_FRAME + body + struct.pack("<I", n) + self._pad(n)
+        self._values_at = 12 + len(self._fixed)
+        self._values = struct.Struct(f"<{n}d")
+        self._size = self._values_at + self._values.size + len(_EMPTY_TAIL)
+
+    def _pad(self, n: int) -> bytes:
+        return b"\x00" * (-(self._after_names + 4) % 8) if n else b""
 
     def encode(self, key: int, position: Sequence[float]) -> bytes:
         n = len(position)
-        pad = b"\x00" * (-(self._after_names + 4) % 8) if n else b""
         sec, nanosec = divmod(int(key), 1_000_000_000)
-        return b"".join((_ENCAPSULATION, struct.pack("<iI", sec, nanosec), _NO_FRAME,
-                         self._names, struct.pack("<I", n), pad,
-                         struct.pack(f"<{n}d", *position),
-                         struct.pack("<II", 0, 0)))  # empty velocity and effort
+        return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), _NO_FRAME,
+                         self._names, struct.pack("<I", n), self._pad(n),
+                         struct.pack(f"<{n}d", *position), _EMPTY_TAIL))
+
+    def decode_exact(self, data: bytes) -> tuple[int, tuple[float, ...]] | None:
+        """(key, positions) of a message laid out byte for byte as encode() writes it with one
+        position per name (what the nodes send each other), read with one precompiled struct;
+        None for any other buffer, which decode_joint_state reads or rejects. Where this
+        returns, decode_joint_state returns the same key and positions."""
+        if (len(data) != self._size or data[12:self._values_at] != self._fixed
+                or data[:4] != _ENCAPSULATION or data[-8:] != _EMPTY_TAIL):
+            return None
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        if nanosec >= 1_000_000_000:
+            return None  # decode_joint_state says why it is refused
+        return stamp_key_of(sec, nanosec), self._values.unpack_from(data, self._values_at)
 
 
 def encode_pose_stamped(key: int, frame_id: str, position: Sequence[float],

@@ -85,9 +85,9 @@ def key_to_stamp(key: int) -> Time:
 
 
 def _pose_values(pos: Sequence[float], quat: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-    if not all(math.isfinite(v) for v in (*pos, *quat)):
+    if not (all(map(math.isfinite, pos)) and all(map(math.isfinite, quat))):
         raise BadMessage("non_finite", "pose has NaN or infinite values")
-    if max(abs(v) for v in pos) > 100.0:
+    if max(map(abs, pos)) > 100.0:
         raise BadMessage("out_of_range", f"position {list(pos)} is far outside the arm's reach")
     norm = math.hypot(*quat)
     if abs(norm - 1.0) > 1e-6:
@@ -101,7 +101,11 @@ def _joint_values(got: Sequence[str], position: Sequence[float],
         raise BadMessage("wrong_names", f"joint names {list(got)} != {list(names)}")
     if len(position) != len(names):
         raise BadMessage("wrong_length", f"{len(position)} positions for {len(names)} joints")
-    if not all(math.isfinite(v) for v in position):
+    return _finite_joints(position)
+
+
+def _finite_joints(position: Sequence[float]) -> np.ndarray:
+    if not all(map(math.isfinite, position)):
         raise BadMessage("non_finite", "joint positions have NaN or infinite values")
     return np.array(position, dtype=np.float64)
 
@@ -109,7 +113,11 @@ def _joint_values(got: Sequence[str], position: Sequence[float],
 def _reward_value(got: Sequence[str], position: Sequence[float]) -> float:
     if list(got) != [REWARD_NAME] or len(position) != 1:
         raise BadMessage("malformed", "a reward message holds one entry named 'reward'")
-    r = float(position[0])
+    return _reward_in_range(position[0])
+
+
+def _reward_in_range(value: float) -> float:
+    r = float(value)
     if not math.isfinite(r) or not 0.0 <= r <= 1.0:
         raise BadMessage("out_of_range", f"reward {r} is not in [0, 1]")
     return r
@@ -159,14 +167,34 @@ def parse_pose(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
 
 
 def parse_joints(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
+    exact = _joint_codec(names).decode_exact(data)
+    if exact is not None:  # the nodes' own layout: names and length are as expected
+        return exact[0], _finite_joints(exact[1])
     return _parse(data, cdr.decode_joint_state, JointState,
                   lambda d: _joint_values(d.name, d.position, names),
                   lambda m: check_joints(m, names))
 
 
 def parse_reward(data: bytes) -> tuple[int, float]:
+    exact = _REWARD_CODEC.decode_exact(data)
+    if exact is not None:
+        return exact[0], _reward_in_range(exact[1][0])
     return _parse(data, cdr.decode_joint_state, JointState,
                   lambda d: _reward_value(d.name, d.position), check_reward)
+
+
+# Each message is first tried against the layout the nodes write (cdr.JointStateEncoder.
+# decode_exact, ~10x faster); the general decoder reads anything else.
+_REWARD_CODEC = cdr.JointStateEncoder([REWARD_NAME])
+_JOINT_CODECS: dict[tuple[str, ...], cdr.JointStateEncoder] = {}
+
+
+def _joint_codec(names: Sequence[str]) -> cdr.JointStateEncoder:
+    key = tuple(names)
+    codec = _JOINT_CODECS.get(key)
+    if codec is None:  # one per joint-name list of a kind: a handful per process
+        codec = _JOINT_CODECS[key] = cdr.JointStateEncoder(key)
+    return codec
 
 
 def status_array(node: Node, name: str, message: str, values: dict):

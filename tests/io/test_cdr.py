@@ -138,3 +138,58 @@ def test_any_frame_id_is_accepted_as_rclpy_does():
     pose = bytearray(encode_pose_stamped(7, "ab", (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0)))
     pose[16:18] = b"\xff\xfe"  # not UTF-8
     assert decode_pose_stamped(bytes(pose)).position == (1.0, 2.0, 3.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(KEYS, NAMES, st.data())
+def test_decode_exact_reads_the_encoders_layout_as_the_general_decoder(key, names, data):
+    enc = JointStateEncoder(names)
+    position = data.draw(st.lists(FLOATS, min_size=len(names), max_size=len(names)))
+    buf = enc.encode(key, position)
+    d = decode_joint_state(buf)
+    exact = enc.decode_exact(buf)
+    assert exact is not None and exact[0] == d.key == key
+    assert same(exact[1], d.position) and same(exact[1], position)
+
+
+@settings(max_examples=100, deadline=None)
+@given(KEYS, st.lists(FLOATS, min_size=2, max_size=2), st.data())
+def test_decode_exact_never_disagrees_with_the_general_decoder(key, position, data):
+    """Any one byte changed, cut or appended: decode_exact either declines (None) or returns
+    exactly what decode_joint_state reads."""
+    enc = JointStateEncoder(["waist", "shoulder"])
+    buf = bytearray(enc.encode(key, position))
+    edit = data.draw(st.sampled_from(["set", "cut", "append"]))
+    if edit == "set":
+        buf[data.draw(st.integers(0, len(buf) - 1))] = data.draw(st.integers(0, 255))
+    elif edit == "cut":
+        del buf[data.draw(st.integers(0, len(buf) - 1)):]
+    else:
+        buf += b"\x00"
+    exact = enc.decode_exact(bytes(buf))
+    if exact is None:
+        return
+    d = decode_joint_state(bytes(buf))
+    assert exact[0] == d.key and d.name == enc.names and same(exact[1], d.position)
+
+
+def test_decode_exact_declines_other_layouts():
+    enc = JointStateEncoder(["waist"])
+    for m in (joint_state(5, ["waist"], [0.5], frame="base_link"),
+              joint_state(5, ["waist"], [0.5], velocity=[1.0]),
+              joint_state(5, ["waist"], [0.5, 0.25]),
+              joint_state(5, ["elbow"], [0.5])):
+        assert enc.decode_exact(serialization.serialize_message(m)) is None
+    bad_stamp = bytearray(enc.encode(3, [0.5]))
+    bad_stamp[8:12] = struct.pack("<I", 1_000_000_000)
+    assert enc.decode_exact(bytes(bad_stamp)) is None  # decode_joint_state says why
+    # rclpy's own serialization of the same message is read, if its padding bytes are zero
+    m = serialization.serialize_message(joint_state(5_000_000_007, ["waist"], [0.5]))
+    assert enc.decode_exact(m) in (None, (5_000_000_007, (0.5,)))
+
+
+def test_big_endian_pose_is_read():
+    payload = (struct.pack(">iI", 5, 7) + struct.pack(">I", 2) + b"a\x00" + b"\x00" * 2
+               + struct.pack(">7d", 1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0))
+    d = decode_pose_stamped(b"\x00\x00\x00\x00" + payload)
+    assert d == (5_000_000_007, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0))

@@ -11,6 +11,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 
 from ssrl_ros.core.network import Network
+from ssrl_ros.io.cdr import JointStateEncoder
 from ssrl_ros.core.rules import HyperParameters
 from ssrl_ros.errors import ParameterError
 from rclpy.serialization import serialize_message
@@ -73,7 +74,8 @@ def outcome(check, *args):
 
 @settings(max_examples=300, deadline=None)
 @given(st.lists(ANY_FLOAT, min_size=7, max_size=7),
-       st.lists(st.sampled_from(NAMES + ["x", "reward"]), max_size=4),
+       st.one_of(st.lists(st.sampled_from(NAMES + ["x", "reward"]), max_size=4),
+                 st.sampled_from([NAMES[:2], ["reward"]])),
        st.lists(ANY_FLOAT, max_size=4), st.integers(0, 2**40))
 def test_serialized_checks_equal_the_message_checks(pose, names, values, key):
     """The nodes check serialized messages (io/cdr.py): same verdict, same values, and the
@@ -88,11 +90,13 @@ def test_serialized_checks_equal_the_message_checks(pose, names, values, key):
     typed = outcome(check_pose, p)
     raw = outcome(parse_pose, serialize_message(p))
     assert raw == typed if isinstance(typed, str) else raw == [key] + typed
-    for check, parse, extra in ((check_joints, parse_joints, (NAMES[:2],)),
-                                (check_reward, parse_reward, ())):
-        typed = outcome(check, j, *extra)
-        raw = outcome(parse, serialize_message(j), *extra)
-        assert raw == typed if isinstance(typed, str) else raw == [key] + typed
+    # rclpy's serialization, and the nodes' own (the layout parse_* reads in one go)
+    for data in (serialize_message(j), JointStateEncoder(names).encode(key, values)):
+        for check, parse, extra in ((check_joints, parse_joints, (NAMES[:2],)),
+                                    (check_reward, parse_reward, ())):
+            typed = outcome(check, j, *extra)
+            raw = outcome(parse, data, *extra)
+            assert raw == typed if isinstance(typed, str) else raw == [key] + typed
     assert stamp_key(p.header.stamp) == key
 
 
