@@ -157,6 +157,15 @@ class Parameters:
         return Parameters(self.V.copy(), self.W.copy(), self.S.copy())
 
 
+@kernel
+def _in_unit_interval(x) -> bool:
+    """Every value in [0, 1] (NaN is not): one compiled loop instead of three numpy calls."""
+    for v in x:
+        if not 0.0 <= v <= 1.0:
+            return False
+    return True
+
+
 def layer_sizes(n_inputs: int, n_outputs: int, hidden_units: int | None = None
                 ) -> tuple[int, int, int, int]:
     """(I, H, K, J) for n inputs and J outputs; H defaults to n + 1 (the paper)."""
@@ -254,10 +263,10 @@ class Network:
         x = np.asarray(x, dtype=np.float64)
         if x.shape != (self.n_inputs,):
             raise ValueError(f"expected {self.n_inputs} inputs, got shape {x.shape}")
-        if not np.all((x >= 0.0) & (x <= 1.0)):  # also rejects NaN
+        if not _in_unit_interval(x):  # also rejects NaN
             raise ValueError("inputs must lie in [0, 1] (SPEC §2)")
         self._x[:] = x
-        self._z[:] = self.noise.standard_normal(self._z.shape)
+        self.noise.standard_normal(out=self._z)  # the same draws as standard_normal(shape)
         V, W, S = self._lane_params()
         y, eps, o = self._lane_buffers
         self._forward(self._x, V, W, S, self._z, self.hyper.lam, self._u, y, eps, o)

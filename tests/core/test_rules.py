@@ -17,9 +17,12 @@ class FixedNoise:
     def __init__(self, zs):
         self.zs = list(zs)
 
-    def standard_normal(self, shape):
-        z = np.array(self.zs.pop(0), dtype=float).reshape(shape)
-        return z
+    def standard_normal(self, shape=None, *, out=None):  # as numpy's Generator takes them
+        z = np.array(self.zs.pop(0), dtype=float).reshape(shape if out is None else out.shape)
+        if out is None:
+            return z
+        out[...] = z
+        return out
 
 
 def f(u, lam=2.0):
