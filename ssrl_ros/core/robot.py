@@ -46,6 +46,24 @@ class Robot:
         _dh_chain(q, self.a, self.d, np.cos(self.alpha), np.sin(self.alpha), pos, rot)
         return pos, rot
 
+    @functools.cached_property
+    def _dh_cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.cos(self.alpha), np.sin(self.alpha)
+
+    def tip_distance(self, q: np.ndarray) -> float:
+        """Distance (m) between the end-effector positions of the two poses in q (2, dof),
+        float64 and C-contiguous; the reward node's position error, once per trial."""
+        ca, sa = self._dh_cos_sin
+        return _tip_distance(q, self.a, self.d, ca, sa)
+
+
+@kernel
+def _tip_distance(q, a, d, ca, sa):
+    pos = np.empty((2, 3))
+    _dh_chain(q, a, d, ca, sa, pos, np.empty((2, 3, 3)))
+    return math.sqrt((pos[0, 0] - pos[1, 0]) ** 2 + (pos[0, 1] - pos[1, 1]) ** 2
+                     + (pos[0, 2] - pos[1, 2]) ** 2)
+
 
 @kernel
 def _dh_chain(q, a, d, ca, sa, pos, rot):

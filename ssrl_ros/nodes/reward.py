@@ -63,7 +63,7 @@ class RewardNode(Node):
 
         # compile the kernels before the first action arrives
         reward_of_joints(self.lower, self.lower, self.lower, self.upper, self._t, self._s)
-        self.robot.forward_kinematics(self._q6)
+        self.robot.tip_distance(self._q6)
         self.pub_reward = self.create_publisher(JointState, TOPIC_REWARD, QOS, **no_events())
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
                                              **no_events())
@@ -129,8 +129,7 @@ class RewardNode(Node):
         # end-effector position error; 3-joint kinds keep the wrist at 0
         J = self.kind.n_joints
         self._q6[0, :J], self._q6[1, :J] = target, action
-        pos, _ = self.robot.forward_kinematics(self._q6)
-        err = float(np.linalg.norm(pos[0] - pos[1]))
+        err = self.robot.tip_distance(self._q6)
         self.last_err = err
         self.err_sum += err
         self.err_recent.append(err)

@@ -105,6 +105,19 @@ def test_forward_kinematics_known_pose():
     np.testing.assert_allclose(rot[0], np.eye(3), atol=1e-12)
 
 
+def test_tip_distance_is_the_distance_of_the_forward_kinematics_positions():
+    robot = puma560()
+    q = np.random.default_rng(2).uniform(robot.lower, robot.upper, size=(300, 2, 6))
+    for pair in q:
+        pos, _ = robot.forward_kinematics(pair)
+        assert robot.tip_distance(pair) == pytest.approx(np.linalg.norm(pos[0] - pos[1]),
+                                                         rel=1e-12, abs=1e-15)
+    assert robot.tip_distance(np.zeros((2, 6))) == 0.0
+    wrist_only = np.zeros((2, 6))
+    wrist_only[1, 5] = 1.0  # the last joint turns the hand about the tool axis: no travel
+    assert robot.tip_distance(wrist_only) == pytest.approx(0.0, abs=1e-15)
+
+
 def test_same_seed_same_data_other_seed_other():
     a, b, c = make("6x6", 7), make("6x6", 7), make("6x6", 8)
     assert np.array_equal(a.inputs, b.inputs) and np.array_equal(a.joints, b.joints)
