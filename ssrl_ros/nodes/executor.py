@@ -230,7 +230,7 @@ _BATCH_TAKES = 1000  # per subscription and wake-up when batching
 
 def _run(callback, *args) -> None:
     result = callback(*args)
-    if inspect.iscoroutine(result):
+    if result is not None and inspect.iscoroutine(result):  # plain callbacks return None
         _finish(result)
 
 
