@@ -47,22 +47,28 @@ class LeanExecutor(Executor):
 
     # -- the wait set -------------------------------------------------------------------------
     def _release(self) -> None:
-        # the wait set first, while the context and entity handles it refers to are still held
-        # (as rclpy's executor does); freed afterwards it can touch a finalized context
+        self._drop_wait_set()
+        if self._handles is not None:
+            self._handles.close()
+        self._handles = None
+
+    def _drop_wait_set(self) -> None:
+        # before the context and entity handles it refers to are released (as rclpy's executor
+        # does); freed afterwards it can touch a finalized context
         ws, self._wait_set = self._wait_set, None
         self._adds, self._by_pointer = [], {}
         if ws is not None:
             ws.destroy_when_not_in_use()
-        del ws
-        if self._handles is not None:
-            self._handles.close()
-        self._handles = None
 
     def _build(self) -> None:
         """Collect the nodes' entities, hold their handles, size one wait set for them."""
         self._release()
         with ExitStack() as stack:  # released again if anything below fails
-            self._enter_entities(stack)
+            try:
+                self._enter_entities(stack)
+            except BaseException:  # e.g. Ctrl-C: the half-built wait set goes first
+                self._drop_wait_set()
+                raise
             self._handles = stack.pop_all()
 
     def _enter_entities(self, stack: ExitStack) -> None:

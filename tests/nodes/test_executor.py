@@ -125,3 +125,33 @@ def test_batching_takes_every_message_in_order_with_fewer_wake_ups(ctx):
         wakes += 1
     assert got == list(range(200))
     assert wakes <= 5  # one wake-up per message without batching
+
+
+def test_an_interrupted_build_leaves_no_wait_set_behind(ctx):
+    """Ctrl-C can land while the wait set is being built: the half-built wait set is dropped
+    before the handles it refers to are released, and the executor still shuts down and can
+    build again."""
+    class Interrupted(LeanExecutor):
+        fail = True
+
+        def _enter_entities(self, stack):
+            super()._enter_entities(stack)
+            if self.fail:
+                raise KeyboardInterrupt
+
+    node = rclpy.create_node("lean_interrupted", context=ctx)
+    got = []
+    pub = node.create_publisher(Int32, "lean_interrupted_topic", QOS, **no_events())
+    node.create_subscription(Int32, "lean_interrupted_topic", lambda m: got.append(m.data), QOS,
+                             **no_events())
+    ex = Interrupted(context=ctx)
+    ex.add_node(node)
+    with pytest.raises(KeyboardInterrupt):
+        ex.spin_once(timeout_sec=0)
+    assert ex._wait_set is None and ex._handles is None
+    ex.fail = False
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    pub.publish(Int32(data=7))
+    assert spin_until(ex, lambda: got == [7])
+    ex.shutdown()
+    node.destroy_node()
