@@ -180,6 +180,15 @@ def skeleton(seconds: float, mode: str) -> float:
                 p.wait()
 
 
+def node_callbacks(trials: int) -> list[float]:
+    """µs per trial in the target publisher's, learner's and reward node's callbacks, called
+    directly in one process without DDS (benchmarks/callbacks.py)."""
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "callbacks.py"),
+                          str(trials)], env=ENV, capture_output=True, text=True, timeout=600,
+                         check=True)
+    return [float(v) for v in out.stdout.split()[-3:]]
+
+
 def scaling(trials_list, runs_list) -> list[tuple[int, int, float]]:
     out = []
     for runs, trials in [(r, 2000) for r in runs_list] + [(10, t) for t in trials_list]:
@@ -217,6 +226,10 @@ def main() -> int:
 
     step = single_step()
     row("single learner step (act + learn, 6x6), median", f"{step * 1e6:.1f} us", "<= 30 us")
+
+    tp_us, learner_us, reward_us = node_callbacks(5000 if q else 20000)
+    row("the nodes' callbacks per trial, one process, no DDS (tp / learner / reward)",
+        f"{tp_us:.1f} / {learner_us:.1f} / {reward_us:.1f} us")
 
     g_trials, pairs = (3000, 1) if q else (20000, 3)
     rtt = pingpong(3 if q else 5)
