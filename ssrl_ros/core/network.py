@@ -245,9 +245,9 @@ class Network:
     def _lane_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """V, W, Sigma as one-lane views (I, H, 1), (K, J, 1) that share their memory."""
         p = self.params
-        arrays = (p.V, p.W, p.S)
-        if self._views_key is None or any(a is not b for a, b in zip(arrays, self._views_key)):
-            p.V, p.W, p.S = (np.ascontiguousarray(a, dtype=np.float64) for a in arrays)
+        key = self._views_key
+        if key is None or p.V is not key[0] or p.W is not key[1] or p.S is not key[2]:
+            p.V, p.W, p.S = (np.ascontiguousarray(a, dtype=np.float64) for a in (p.V, p.W, p.S))
             self._views_key = (p.V, p.W, p.S)
             self._views = (p.V[..., None], p.W[..., None], p.S[..., None])
         return self._views

@@ -14,6 +14,7 @@ written as zeros and never read.
 
 from __future__ import annotations
 
+import functools
 import struct
 from typing import NamedTuple, Sequence
 
@@ -173,6 +174,9 @@ class JointStateEncoder:
     def encode(self, key: int, position: Sequence[float]) -> bytes:
         n = len(position)
         sec, nanosec = divmod(int(key), 1_000_000_000)
+        if n == len(self.names):  # the usual case: the layout's fixed part is precomputed
+            return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), self._fixed,
+                             self._values.pack(*position), _EMPTY_TAIL))
         return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), _NO_FRAME,
                          self._names, struct.pack("<I", n), self._pad(n),
                          struct.pack(f"<{n}d", *position), _EMPTY_TAIL))
@@ -194,8 +198,13 @@ class JointStateEncoder:
 def encode_pose_stamped(key: int, frame_id: str, position: Sequence[float],
                         orientation: Sequence[float]) -> bytes:
     """A serialized PoseStamped; orientation as x, y, z, w."""
-    frame = _string(frame_id, 8)
-    pad = b"\x00" * (-(8 + len(frame)) % 8)
     sec, nanosec = divmod(int(key), 1_000_000_000)
-    return b"".join((_ENCAPSULATION, struct.pack("<iI", sec, nanosec), frame, pad,
-                     struct.pack("<7d", *position, *orientation)))
+    return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), _frame_block(frame_id),
+                     _POSE_VALUES.pack(*position, *orientation)))
+
+
+@functools.lru_cache(maxsize=64)
+def _frame_block(frame_id: str) -> bytes:
+    """frame_id after the stamp, padded so that the pose's doubles are 8-aligned."""
+    frame = _string(frame_id, 8)
+    return frame + b"\x00" * (-(8 + len(frame)) % 8)
