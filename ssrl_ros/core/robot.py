@@ -43,16 +43,22 @@ class Robot:
             raise ValueError(f"expected {self.dof} joint values per pose, got {q.shape[1]}")
         pos = np.empty((q.shape[0], 3))
         rot = np.empty((q.shape[0], 3, 3))
-        _dh_chain(q, self.a, self.d, np.cos(self.alpha), np.sin(self.alpha), pos, rot)
+        ca, sa = self._dh_cos_sin
+        _dh_chain(q, self.a, self.d, ca, sa, pos, rot)
         return pos, rot
 
     @functools.cached_property
     def _dh_cos_sin(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.cos(self.alpha), np.sin(self.alpha)
+        out = np.cos(self.alpha), np.sin(self.alpha)
+        for a in out:
+            a.flags.writeable = False
+        return out
 
     def tip_distance(self, q: np.ndarray) -> float:
         """Distance (m) between the end-effector positions of the two poses in q (2, dof),
-        float64 and C-contiguous; the reward node's position error, once per trial."""
+        float64; the reward node's position error, once per trial."""
+        if q.shape != (2, self.dof):  # the kernel does not check bounds
+            raise ValueError(f"expected joints of shape (2, {self.dof}), got {q.shape}")
         ca, sa = self._dh_cos_sin
         return _tip_distance(q, self.a, self.d, ca, sa)
 

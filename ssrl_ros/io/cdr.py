@@ -128,6 +128,10 @@ def decode_pose_stamped(data: bytes) -> PoseData:
         if nanosec < 1_000_000_000 and at + _POSE_VALUES.size <= len(data):
             values = _POSE_VALUES.unpack_from(data, at)
             return PoseData(stamp_key_of(sec, nanosec), values[:3], values[3:])
+    return _decode_pose_general(data)
+
+
+def _decode_pose_general(data: bytes) -> PoseData:
     r = _Reader(data)
     key = r.header_key()
     values = r.doubles(7)
@@ -151,7 +155,9 @@ class JointStateEncoder:
     `JointStateEncoder(["reward"]).encode(key, [0.5])`; the names part is built once."""
 
     def __init__(self, names: Sequence[str]) -> None:
-        self.names = list(names)
+        self.names = tuple(names)  # fixed: the layout below is derived from them
+        if any("\x00" in n for n in self.names):
+            raise CdrError(f"joint names {list(self.names)} contain NUL (not a ROS string)")
         body = struct.pack("<I", len(self.names))
         offset = 8 + len(_NO_FRAME) + 4  # payload offset after stamp, frame_id, name count
         for n in self.names:
@@ -183,7 +189,7 @@ class JointStateEncoder:
 
     def decode_exact(self, data: bytes) -> tuple[int, tuple[float, ...]] | None:
         """(key, positions) of a message laid out byte for byte as encode() writes it with one
-        position per name (what the nodes send each other), read with one precompiled struct;
+        position per name (what the nodes send each other), read with precompiled structs;
         None for any other buffer, which decode_joint_state reads or rejects. Where this
         returns, decode_joint_state returns the same key and positions."""
         if (len(data) != self._size or data[12:self._values_at] != self._fixed

@@ -43,6 +43,7 @@ class LeanExecutor(Executor):
         self._by_pointer: dict = {}
         self._own_pointers: set = set()
         self._batch_period = float(batch_period_s)
+        self._stale = False
         self._last_wake = 0.0
 
     # -- the wait set -------------------------------------------------------------------------
@@ -53,8 +54,8 @@ class LeanExecutor(Executor):
         self._handles = None
 
     def _drop_wait_set(self) -> None:
-        # before the context and entity handles it refers to are released (as rclpy's executor
-        # does); freed afterwards it can touch a finalized context
+        # before the context and entity handles it refers to are released: freed afterwards
+        # it can touch a finalized context
         ws, self._wait_set = self._wait_set, None
         self._adds, self._by_pointer = [], {}
         if ws is not None:
@@ -66,10 +67,11 @@ class LeanExecutor(Executor):
         with ExitStack() as stack:  # released again if anything below fails
             try:
                 self._enter_entities(stack)
+                self._handles = stack.pop_all()
             except BaseException:  # e.g. Ctrl-C: the half-built wait set goes first
                 self._drop_wait_set()
                 raise
-            self._handles = stack.pop_all()
+        self._stale = False
 
     def _enter_entities(self, stack: ExitStack) -> None:
         """Enter every live entity of the nodes into `stack` and size the wait set."""
@@ -121,7 +123,7 @@ class LeanExecutor(Executor):
         order timers, subscriptions, guard conditions, clients, services, waitables."""
         if self._is_shutdown:
             return
-        if self._wait_set is None:
+        if self._wait_set is None or self._stale:
             self._build()
         ws = self._wait_set
         waitables = self._waitables
@@ -149,7 +151,8 @@ class LeanExecutor(Executor):
                 raise ExternalShutdownException()
             if self._guard.handle.pointer in guards_ready:
                 # entities or nodes changed: rebuild before the next wait, skip what is gone
-                self._wait_set = None
+                # (the old wait set is destroyed then, while its handles are still held)
+                self._stale = True
                 live = {id(e) for node in self.get_nodes() for group in (
                     node.subscriptions, node.timers, node.clients, node.services, node.guards,
                     node.waitables) for e in group}

@@ -164,18 +164,11 @@ class TargetPublisher(Node):
                 and self.pub_joints.get_subscription_count() >= self.min_subscribers
                 and self.reward_sub.get_publisher_count() > 0)  # also when remapped
 
-    def _now_ns(self) -> int:
-        """The node's clock (ROS time: simulated time if use_sim_time) in nanoseconds, as
-        `get_clock().now().nanoseconds` without building a Time object."""
-        clock = self.get_clock()
-        with clock.handle:
-            return clock.handle.get_now().nanoseconds
-
     def _send(self, resend: bool) -> None:
         k = self.k
         now = time.monotonic()
         if not resend:
-            key = max(self._now_ns(), 1)  # 0 means "never sent" in logs
+            key = max(self.get_clock().now().nanoseconds, 1)  # 0 means "never sent" in logs
             if k > 0 and key <= self.stamps[k - 1]:
                 key = int(self.stamps[k - 1]) + 1  # stamps strictly increase
             self.stamps[k] = key

@@ -116,6 +116,9 @@ def test_tip_distance_is_the_distance_of_the_forward_kinematics_positions():
     wrist_only = np.zeros((2, 6))
     wrist_only[1, 5] = 1.0  # the last joint turns the hand about the tool axis: no travel
     assert robot.tip_distance(wrist_only) == pytest.approx(0.0, abs=1e-15)
+    for shape in ((3, 6), (1, 6), (2, 7), (2, 5)):
+        with pytest.raises(ValueError, match="shape"):
+            robot.tip_distance(np.zeros(shape))
 
 
 def test_same_seed_same_data_other_seed_other():

@@ -9,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ssrl_ros.io.cdr import (CdrError, JointStateEncoder, UnsupportedRepresentation,
-                             decode_joint_state, decode_pose_stamped, encode_pose_stamped)
+                             _decode_pose_general, decode_joint_state, decode_pose_stamped,
+                             encode_pose_stamped)
 
 serialization = pytest.importorskip("rclpy.serialization")
 from geometry_msgs.msg import PoseStamped  # noqa: E402
@@ -170,7 +171,7 @@ def test_decode_exact_never_disagrees_with_the_general_decoder(key, position, da
     if exact is None:
         return
     d = decode_joint_state(bytes(buf))
-    assert exact[0] == d.key and d.name == enc.names and same(exact[1], d.position)
+    assert exact[0] == d.key and d.name == list(enc.names) and same(exact[1], d.position)
 
 
 def test_decode_exact_declines_other_layouts():
@@ -183,9 +184,12 @@ def test_decode_exact_declines_other_layouts():
     bad_stamp = bytearray(enc.encode(3, [0.5]))
     bad_stamp[8:12] = struct.pack("<I", 1_000_000_000)
     assert enc.decode_exact(bytes(bad_stamp)) is None  # decode_joint_state says why
-    # rclpy's own serialization of the same message is read, if its padding bytes are zero
+    # rclpy's own serialization of the same message: read alike, if its padding is zeros
     m = serialization.serialize_message(joint_state(5_000_000_007, ["waist"], [0.5]))
-    assert enc.decode_exact(m) in (None, (5_000_000_007, (0.5,)))
+    exact = enc.decode_exact(m)
+    assert exact is None or exact == (decode_joint_state(m).key, decode_joint_state(m).position)
+    with pytest.raises(CdrError, match="NUL"):
+        JointStateEncoder(["wai\x00st"])  # decode_exact would read a name Fast CDR cuts short
 
 
 def test_big_endian_pose_is_read():
@@ -193,3 +197,39 @@ def test_big_endian_pose_is_read():
                + struct.pack(">7d", 1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0))
     d = decode_pose_stamped(b"\x00\x00\x00\x00" + payload)
     assert d == (5_000_000_007, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0))
+
+
+def outcome(decode, data):
+    try:
+        return decode(data)
+    except CdrError as exc:
+        return type(exc)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**31 * 1_000_000_000 - 1), TEXT,
+       st.lists(FLOATS, min_size=7, max_size=7), st.data())
+def test_pose_fast_path_reads_as_the_general_reader(key, frame, v, data):
+    """The little-endian fast path of decode_pose_stamped against the general reader on valid
+    poses and on edited ones: any byte set, a cut, bytes appended, a huge frame_id length,
+    nanosec at and past 10^9; as bytes, bytearray and memoryview."""
+    buf = bytearray(encode_pose_stamped(key, frame, v[:3], v[3:]))
+    edit = data.draw(st.sampled_from(["none", "set", "cut", "append", "frame", "nanosec"]))
+    if edit == "set":
+        buf[data.draw(st.integers(0, len(buf) - 1))] = data.draw(st.integers(0, 255))
+    elif edit == "cut":
+        del buf[data.draw(st.integers(0, len(buf) - 1)):]
+    elif edit == "append":
+        buf += data.draw(st.binary(min_size=1, max_size=9))
+    elif edit == "frame":
+        buf[12:16] = struct.pack("<I", data.draw(st.sampled_from([0, 2**31, 2**32 - 1])))
+    elif edit == "nanosec":
+        buf[8:12] = struct.pack("<I", data.draw(st.sampled_from([999_999_999, 10**9])))
+    expected = outcome(_decode_pose_general, bytes(buf))
+    for form in (bytes(buf), bytearray(buf), memoryview(bytes(buf))):
+        got = outcome(decode_pose_stamped, form)
+        if isinstance(expected, type):
+            assert got is expected
+        else:
+            assert got.key == expected.key
+            assert same(got.position + got.orientation, expected.position + expected.orientation)
