@@ -78,6 +78,16 @@ def ros():
     rclpy.try_shutdown()
 
 
+@pytest.fixture
+def ctx():
+    """A context of the test's own, without rclpy's signal handlers (in-process executor
+    tests)."""
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
 class Probe:
     """A test-side node: collects /diagnostics statuses and messages on chosen topics."""
 

@@ -16,14 +16,6 @@ from ssrl_ros.nodes.common import QOS, no_events
 from ssrl_ros.nodes.executor import LeanExecutor
 
 
-@pytest.fixture
-def ctx():
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    yield context
-    rclpy.try_shutdown(context=context)
-
-
 def spin_until(executor, condition, timeout=10.0):
     end = time.monotonic() + timeout
     while not condition() and time.monotonic() < end:

@@ -5,7 +5,6 @@ rewrote them, every message would silently take the slow general decoder."""
 
 import time
 
-import pytest
 import rclpy
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
@@ -15,14 +14,6 @@ from ssrl_ros.nodes.common import QOS, no_events, parse_joints
 from ssrl_ros.nodes.executor import LeanExecutor
 
 NAMES = ["waist", "shoulder", "elbow", "wrist_roll", "wrist_bend", "wrist_swivel"]
-
-
-@pytest.fixture
-def ctx():
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def test_raw_messages_arrive_as_published_and_in_the_fast_layout(ctx):
