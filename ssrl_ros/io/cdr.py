@@ -168,24 +168,24 @@ class JointStateEncoder:
         self._after_names = offset  # the position count goes here (4-aligned)
         # the layout encode() writes with one position per name, for decode_exact: fixed
         # bytes from the frame_id to the positions, then the positions, then the empty tail
-        n = len(self.names)
-        self._fixed = _NO_FRAME + body + struct.pack("<I", n) + self._pad(n)
+        self._fixed = self._fixed_part(len(self.names))
         self._values_at = 12 + len(self._fixed)
-        self._values = struct.Struct(f"<{n}d")
+        self._values = struct.Struct(f"<{len(self.names)}d")
         self._size = self._values_at + self._values.size + len(_EMPTY_TAIL)
 
-    def _pad(self, n: int) -> bytes:
-        return b"\x00" * (-(self._after_names + 4) % 8) if n else b""
+    def _fixed_part(self, n: int) -> bytes:
+        """The bytes from the frame_id to n positions: frame_id, names, count, padding."""
+        pad = b"\x00" * (-(self._after_names + 4) % 8) if n else b""
+        return _NO_FRAME + self._names + struct.pack("<I", n) + pad
 
     def encode(self, key: int, position: Sequence[float]) -> bytes:
         n = len(position)
+        if n == len(self.names):  # the usual case: precomputed
+            fixed, values = self._fixed, self._values.pack(*position)
+        else:
+            fixed, values = self._fixed_part(n), struct.pack(f"<{n}d", *position)
         sec, nanosec = divmod(int(key), 1_000_000_000)
-        if n == len(self.names):  # the usual case: the layout's fixed part is precomputed
-            return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), self._fixed,
-                             self._values.pack(*position), _EMPTY_TAIL))
-        return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), _NO_FRAME,
-                         self._names, struct.pack("<I", n), self._pad(n),
-                         struct.pack(f"<{n}d", *position), _EMPTY_TAIL))
+        return b"".join((_ENCAPSULATION, _STAMP.pack(sec, nanosec), fixed, values, _EMPTY_TAIL))
 
     def decode_exact(self, data: bytes) -> tuple[int, tuple[float, ...]] | None:
         """(key, positions) of a message laid out byte for byte as encode() writes it with one

@@ -167,7 +167,7 @@ def parse_pose(data: bytes) -> tuple[int, np.ndarray, np.ndarray]:
 
 
 def parse_joints(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
-    exact = _joint_codec(names).decode_exact(data)
+    exact = joint_codec(names).decode_exact(data)
     if exact is not None:  # the nodes' own layout: names and length are as expected
         return exact[0], _finite_joints(exact[1])
     return _parse(data, cdr.decode_joint_state, JointState,
@@ -176,20 +176,22 @@ def parse_joints(data: bytes, names: Sequence[str]) -> tuple[int, np.ndarray]:
 
 
 def parse_reward(data: bytes) -> tuple[int, float]:
-    exact = _REWARD_CODEC.decode_exact(data)
+    exact = REWARD_CODEC.decode_exact(data)
     if exact is not None:
         return exact[0], _reward_in_range(exact[1][0])
     return _parse(data, cdr.decode_joint_state, JointState,
                   lambda d: _reward_value(d.name, d.position), check_reward)
 
 
-# Each message is first tried against the layout the nodes write (cdr.JointStateEncoder.
-# decode_exact, ~10x faster); the general decoder reads anything else.
-_REWARD_CODEC = cdr.JointStateEncoder([REWARD_NAME])
+# The nodes publish through these codecs, and each message is first tried against the layout
+# they write (cdr.JointStateEncoder.decode_exact, ~10x faster); the general decoder reads
+# anything else.
+REWARD_CODEC = cdr.JointStateEncoder([REWARD_NAME])
 _JOINT_CODECS: dict[tuple[str, ...], cdr.JointStateEncoder] = {}
 
 
-def _joint_codec(names: Sequence[str]) -> cdr.JointStateEncoder:
+def joint_codec(names: Sequence[str]) -> cdr.JointStateEncoder:
+    """The one codec of a joint-name list in this process."""
     key = tuple(names)
     codec = _JOINT_CODECS.get(key)
     if codec is None:  # one per joint-name list of a kind: a handful per process

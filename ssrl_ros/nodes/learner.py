@@ -29,10 +29,10 @@ from ..core.robot import puma560
 from ..core.rules import RULE_NAMES, HyperParameters, parse_rule
 from ..core.task import from_unit
 from ..errors import SsrlError
-from ..io.cdr import JointStateEncoder, decode_joint_state
+from ..io.cdr import decode_joint_state
 from .common import (QOS, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, BadMessage,
-                     DropCounter, declare, declare_phase_parameters, no_events, parse_pose,
-                     parse_reward, run_node, status_array)
+                     DropCounter, declare, declare_phase_parameters, joint_codec, no_events,
+                     parse_pose, parse_reward, run_node, status_array)
 
 # ROS parameter name -> HyperParameters field
 HYPER_PARAMETERS = {"lambda": "lam", "eta_w": "eta_w", "eta_sigma": "eta_sigma",
@@ -112,7 +112,7 @@ class Learner(Node):
         self.staged: dict[str, object] = {}
         self.rule_since = 0
         # actions are kept serialized (io/cdr.py): a re-send publishes the very same bytes
-        self.codec = JointStateEncoder(self.joint_names)
+        self.codec = joint_codec(self.joint_names)
         self.pending_key: int | None = None
         self.pending_msg: bytes | None = None
         self.answered: OrderedDict[int, bytes] = OrderedDict()  # learned trials, oldest first

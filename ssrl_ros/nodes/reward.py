@@ -20,8 +20,7 @@ from sensor_msgs.msg import JointState
 from ..core.datasets import get_kind
 from ..core.robot import puma560
 from ..core.task import reward_of_joints
-from ..io.cdr import JointStateEncoder
-from .common import (QOS, REWARD_NAME, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD,
+from .common import (QOS, REWARD_CODEC, TOPIC_ACTION, TOPIC_DIAGNOSTICS, TOPIC_REWARD,
                      TOPIC_TARGET_JOINTS, BadMessage, DropCounter, declare, no_events,
                      parse_joints, run_node, status_array)
 
@@ -59,7 +58,6 @@ class RewardNode(Node):
         self._t = np.empty(J)
         self._s = np.empty(J)
         self._q6 = np.zeros((2, 6))
-        self.codec = JointStateEncoder([REWARD_NAME])  # rewards are published serialized
 
         # compile the kernels before the first action arrives
         reward_of_joints(self.lower, self.lower, self.lower, self.upper, self._t, self._s)
@@ -138,7 +136,7 @@ class RewardNode(Node):
             self._publish_diagnostics()
 
     def _publish(self, key: int, r: float) -> None:
-        self.pub_reward.publish(self.codec.encode(key, (r,)))
+        self.pub_reward.publish(REWARD_CODEC.encode(key, (r,)))  # serialized
 
     def _publish_diagnostics(self) -> None:
         recent = float(np.mean(self.err_recent)) if self.err_recent else float("nan")

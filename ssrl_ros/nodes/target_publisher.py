@@ -25,11 +25,11 @@ from ..core.datasets import generate_dataset, get_kind
 from ..core.robot import puma560
 from ..core.seeding import generator, run_seeds
 from ..errors import SsrlError
-from ..io.cdr import JointStateEncoder, encode_pose_stamped
+from ..io.cdr import encode_pose_stamped
 from ..io.progress_log import ProgressLog
 from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_TARGET_JOINTS,
-                     BadMessage, DropCounter, declare, declare_phase_parameters, no_events,
-                     parse_reward, run_node, status_array)
+                     BadMessage, DropCounter, declare, declare_phase_parameters, joint_codec,
+                     no_events, parse_reward, run_node, status_array)
 
 
 class TargetPublisher(Node):
@@ -127,7 +127,7 @@ class TargetPublisher(Node):
                                              **no_events())
         self.reward_sub = self.create_subscription(JointState, TOPIC_REWARD, self._on_reward,
                                                    QOS, raw=True, **no_events())
-        self.joints_codec = JointStateEncoder(self.joint_names)  # targets go out serialized
+        self.joints_codec = joint_codec(self.joint_names)  # targets go out serialized
         self.recorder_ready = not self.wait_for_recorder
         self._diag_sub = self.create_subscription(
             DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, 10,
