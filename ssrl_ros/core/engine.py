@@ -171,7 +171,105 @@ def _joint_range(n_joints: int) -> tuple[np.ndarray, np.ndarray]:
             np.ascontiguousarray(robot.upper[:n_joints]))
 
 
-NOISE_CHUNK = 512  # trials of noise drawn at a time: <= 640 KB for 24x6, so it stays in L2
+Progress = Callable[[str, str, int], None]  # (kind, rule, trials just finished)
+
+NOISE_CHUNK = 512  # trials of the largest kind's noise drawn at a time (<= 640 KB: in L2)
+
+
+@dataclass
+class _KindOnRun:
+    """One kind's lanes on a run, advancing through the run's shared noise stream."""
+
+    name: str
+    dataset: Dataset
+    V: np.ndarray
+    W: np.ndarray
+    S: np.ndarray
+    r_hat: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    out: np.ndarray
+    trial: int = 0  # the next trial; its noise starts at normal trial * size of the stream
+
+    @property
+    def size(self) -> int:
+        return self.W.shape[0] * self.W.shape[1]  # K x J normals per trial
+
+
+def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: Sequence[str],
+                 hyper: HyperParameters, outs: Sequence[np.ndarray],
+                 layout: PhaseLayout | None = None, hidden_units: int | None = None,
+                 chunk: int = NOISE_CHUNK, buffers: dict | None = None,
+                 progress: Progress | None = None,
+                 poses: dict[int, PoseSample] | None = None) -> None:
+    """Every rule of every kind of `kinds` on run `run`; outs[i] (len(rules), trials) gets the
+    rewards of kinds[i].
+
+    Equal to `simulate(prepare_run(kind, ...), rule)` for each kind and rule, bit for bit. The
+    rules of a kind run as the lanes of one kernel call (they share x and z, SPEC §2). The kinds
+    share the run's noise stream too: it depends on the run, not the kind, and trial t of a kind
+    with K x J synapses reads normals [t K J, (t + 1) K J) of it. So the stream is drawn once,
+    `chunk` trials of the largest kind at a time, into a reused buffer (the draws are
+    sequential, so the values are those of one draw), and every kind runs the trials whose
+    noise is in the buffer. `poses`, if given, maps a joint count to this run's `run_poses`
+    (kinds that move the same joints share them)."""
+    seeds = run_seeds(seed, run)
+    trials = int(trials)
+    if int(chunk) < 1:
+        raise ParameterError(f"chunk must be >= 1 trial, got {chunk}")
+    if len(outs) != len(kinds):
+        raise ParameterError(f"{len(kinds)} kinds need as many reward arrays, got {len(outs)}")
+    poses = dict(poses or {})
+    codes = rule_lanes(rules)  # also validates the names
+    run_trials = trial_loop(len(rules))
+    lanes: list[_KindOnRun] = []
+    for name, out in zip(kinds, outs):
+        kind = get_kind(name)
+        sample = poses.get(kind.n_joints)
+        if sample is None:
+            sample = poses[kind.n_joints] = run_poses(kind.n_joints, trials, seed, run, layout)
+        elif sample.trials != trials or sample.layout.key() != (layout or get_layout()).key():
+            raise ParameterError(f"poses of {sample.trials} trials ({sample.layout.name}) given "
+                                 f"for {trials} trials ({(layout or get_layout()).name})")
+        params = init_parameters(generator(seeds.init), kind.n_inputs, kind.n_joints,
+                                 hidden_units)
+        lanes.append(_KindOnRun(name, dataset_from_poses(kind, sample),
+                                *lanes_of(params, len(rules)), np.zeros(len(rules)),
+                                *_joint_range(kind.n_joints), out))
+    widest = max(k.size for k in lanes)
+    needed = trials * widest  # normals of the whole stream that some kind reads
+    capacity = int(chunk) * widest + widest  # a chunk plus the tail a kind has not read yet
+    buffers = {} if buffers is None else buffers
+    if buffers.get("noise") is None or buffers["noise"].shape[0] < capacity:
+        buffers["noise"] = np.empty(capacity)
+    stream = buffers["noise"]
+    noise = generator(seeds.noise)
+    base = end = 0  # stream[i] holds normal base + i of the run's stream; drawn up to `end`
+    while True:
+        active = [k for k in lanes if k.trial < trials]
+        if not active:
+            break
+        low = min(k.trial * k.size for k in active)
+        stream[: end - low] = stream[low - base: end - base]  # the tail still to be read
+        base = low
+        top = min(needed, base + capacity)
+        noise.standard_normal(out=stream[end - base: top - base])
+        end = top
+        for k in active:
+            first = k.trial * k.size - base
+            n = min((end - base - first) // k.size, trials - k.trial)
+            if n == 0:
+                continue
+            n_k, n_out = k.W.shape[0], k.W.shape[1]
+            z = stream[first: first + n * k.size].reshape(n, n_k, n_out)
+            run_trials(k.dataset.inputs, k.dataset.targets, z, k.trial, k.V, k.W, k.S,
+                       k.r_hat, k.trial, k.trial + n, hyper.lam, hyper.eta_w, hyper.eta_sigma,
+                       hyper.eta_hidden, hyper.discount, hyper.c_sigma, *codes, k.lower,
+                       k.upper, k.out)
+            k.trial += n
+            if progress is not None:
+                for rule in rules:
+                    progress(k.name, rule, n)
 
 
 def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequence[str],
@@ -180,42 +278,12 @@ def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequ
                    buffers: dict | None = None,
                    progress: Callable[[str, int], None] | None = None,
                    poses: PoseSample | None = None) -> None:
-    """Every rule of `rules` on run `run`, rewards into out (len(rules), trials).
-
-    Equal to `simulate(prepare_run(...), rule)` for each rule, bit for bit: the rules run as
-    the lanes of one kernel call (they share x and z, SPEC §2), and the noise is drawn `chunk`
-    trials at a time into a reused buffer (the draws are sequential, so the values are those
-    of one (T, K, J) draw). `poses`, if given, are this run's `run_poses` for the kind's joint
-    count (kinds that move the same joints share them)."""
-    kind = get_kind(kind_name)
-    seeds = run_seeds(seed, run)
-    if poses is None:
-        poses = run_poses(kind.n_joints, trials, seed, run, layout)
-    elif poses.trials != int(trials) or poses.layout.key() != (layout or get_layout()).key():
-        raise ParameterError(f"poses of {poses.trials} trials ({poses.layout.name}) given for "
-                             f"{trials} trials ({(layout or get_layout()).name})")
-    ds = dataset_from_poses(kind, poses)
-    params = init_parameters(generator(seeds.init), kind.n_inputs, kind.n_joints, hidden_units)
-    noise = generator(seeds.noise)
-    lower, upper = _joint_range(kind.n_joints)
-    shape = (int(chunk), *params.W.shape)
-    buffers = {} if buffers is None else buffers
-    if buffers.get("noise") is None or buffers["noise"].shape != shape:
-        buffers["noise"] = np.empty(shape)
-    z = buffers["noise"]
-    codes = rule_lanes(rules)  # also validates the names
-    V, W, S = lanes_of(params, len(rules))
-    r_hat = np.zeros(len(rules))
-    run_trials = trial_loop(len(rules))
-    for start in range(0, ds.trials, int(chunk)):
-        stop = min(start + int(chunk), ds.trials)
-        noise.standard_normal(out=z[: stop - start])
-        run_trials(ds.inputs, ds.targets, z, start, V, W, S, r_hat, start, stop, hyper.lam,
-                   hyper.eta_w, hyper.eta_sigma, hyper.eta_hidden, hyper.discount,
-                   hyper.c_sigma, *codes, lower, upper, out)
-        if progress is not None:
-            for rule in rules:
-                progress(rule, stop - start)
+    """Every rule of `rules` on run `run` of one kind, rewards into out (len(rules), trials):
+    `simulate_run` with one kind."""
+    report = None if progress is None else (lambda kind, rule, n: progress(rule, n))
+    simulate_run([kind_name], trials, seed, run, rules, hyper, [out], layout, hidden_units,
+                 chunk, buffers, report,
+                 None if poses is None else {get_kind(kind_name).n_joints: poses})
 
 
 def run_poses(n_joints: int, trials: int, seed: int, run: int,
@@ -279,49 +347,39 @@ class ExperimentConfig:
                    hidden_units=d.get("hidden_units"))
 
 
-Progress = Callable[[str, str, int], None]  # (kind, rule, trials just finished)
-
 
 def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
                    workers: int | None = None) -> dict[str, np.ndarray]:
     """Rewards per kind, shape (rules, runs, trials), float64.
 
-    One job per run and joint count: draw the run's poses once, then for each kind that moves
-    that many joints run every rule on them. Jobs run on a thread pool (numpy's generators and
-    the kernels release the GIL); a few are in flight."""
+    One job per run: every kind and rule on it (`simulate_run`: the kinds share the run's
+    noise stream, and the kinds that move the same joints share its poses). Jobs run on a
+    thread pool (numpy's generators and the kernels release the GIL); a few are in flight."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     results = {kind: np.empty((len(cfg.rules), cfg.runs, cfg.trials)) for kind in cfg.kinds}
-    groups: dict[int, list[str]] = {}  # joint count -> the kinds that move that many joints
-    for kind in cfg.kinds:
-        groups.setdefault(get_kind(kind).n_joints, []).append(kind)
     lock = threading.Lock()
+    local = threading.local()  # one noise buffer and reward blocks per worker thread
 
-    local = threading.local()  # one noise buffer per worker thread, reused across runs
+    def report(kind: str, rule: str, n: int) -> None:
+        if progress is not None:
+            with lock:
+                progress(kind, rule, n)
 
-    def job(n_joints: int, run: int) -> None:
-        poses = run_poses(n_joints, cfg.trials, cfg.seed, run, cfg.layout)
-        # a contiguous (rules, trials) block: one compiled variant of the loop for every run
+    def job(run: int) -> None:
+        # contiguous (rules, trials) blocks: one compiled variant of the loop for every run
         if not hasattr(local, "rewards"):
-            local.rewards = np.empty((len(cfg.rules), cfg.trials))
-        rewards = local.rewards
-        for kind in groups[n_joints]:
-            def report(rule: str, n: int, kind: str = kind) -> None:
-                if progress is not None:
-                    with lock:
-                        progress(kind, rule, n)
-
-            simulate_rules(kind, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, rewards,
-                           cfg.layout, cfg.hidden_units, buffers=local.__dict__,
-                           progress=report, poses=poses)
+            local.rewards = [np.empty((len(cfg.rules), cfg.trials)) for _ in cfg.kinds]
+        simulate_run(cfg.kinds, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, local.rewards,
+                     cfg.layout, cfg.hidden_units, buffers=local.__dict__, progress=report)
+        for kind, rewards in zip(cfg.kinds, local.rewards):
             results[kind][:, run] = rewards
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         inflight: deque[Future] = deque()
         for run in range(cfg.runs):
-            for n_joints in groups:
-                inflight.append(pool.submit(job, n_joints, run))
-                while len(inflight) > 2 * workers:
-                    inflight.popleft().result()
+            inflight.append(pool.submit(job, run))
+            while len(inflight) > 2 * workers:
+                inflight.popleft().result()
         while inflight:
             inflight.popleft().result()
     return results

@@ -3,7 +3,7 @@ import pytest
 
 from ssrl_ros.core.datasets import get_kind
 from ssrl_ros.core.engine import (ExperimentConfig, prepare_run, run_experiment, simulate,
-                                  simulate_many, simulate_rules)
+                                  simulate_many, simulate_rules, simulate_run)
 from ssrl_ros.core.network import Network, lane_kernels
 from ssrl_ros.core.robot import puma560
 from ssrl_ros.core.rules import RULE_NAMES, HyperParameters
@@ -80,6 +80,34 @@ def test_chunked_noise_gives_the_same_run(chunk):
     simulate_rules("6x3", 400, 5, 2, RULE_NAMES, hyper, out, chunk=chunk, buffers={})
     np.testing.assert_array_equal(out, simulate_many(prepare_run("6x3", 400, 5, 2), RULE_NAMES,
                                                      hyper))
+
+
+@pytest.mark.parametrize("chunk", [1, 3, 50, 512])
+def test_kinds_sharing_a_runs_noise_stream_give_their_own_runs(chunk):
+    """All kinds of a run read one noise stream, drawn once in chunks of the widest kind's
+    trials (a narrower kind runs many trials per chunk and carries a partial one over): each
+    kind still gets exactly its own run, and every trial is reported once per rule."""
+    kinds, trials, seed, run = ["24x6", "3x3", "6x6", "30x3"], 300, 4, 3
+    outs = [np.full((len(RULE_NAMES), trials), np.nan) for _ in kinds]
+    done: dict[tuple[str, str], int] = {}
+
+    def progress(kind, rule, n):
+        done[kind, rule] = done.get((kind, rule), 0) + n
+
+    simulate_run(kinds, trials, seed, run, RULE_NAMES, HyperParameters(), outs, chunk=chunk,
+                 buffers={}, progress=progress)
+    for kind, out in zip(kinds, outs):
+        np.testing.assert_array_equal(out, simulate_many(prepare_run(kind, trials, seed, run),
+                                                         RULE_NAMES), err_msg=kind)
+    assert done == {(k, r): trials for k in kinds for r in RULE_NAMES}
+
+
+def test_simulate_run_rejects_a_bad_chunk_or_missing_outputs():
+    out = np.empty((len(RULE_NAMES), 10))
+    with pytest.raises(ParameterError, match="chunk"):
+        simulate_run(["3x3"], 10, 0, 0, RULE_NAMES, HyperParameters(), [out], chunk=0)
+    with pytest.raises(ParameterError, match="reward arrays"):
+        simulate_run(["3x3", "6x6"], 10, 0, 0, RULE_NAMES, HyperParameters(), [out])
 
 
 def test_lane_kernels_need_a_lane():
