@@ -11,11 +11,14 @@ release the GIL).
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
+import types
 import threading
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -31,60 +34,83 @@ from .seeding import generator, run_seeds
 from .task import from_unit, reward_eq12, to_unit
 
 
-def _compile_trial_loop(n_lanes: int):
-    """`run_trials` for exactly n_lanes lanes (a compile-time constant, see `lane_kernels`)."""
-    forward, update = lane_kernels(n_lanes)
+def _run_trials_source_digest() -> str:
+    """A digest of the sources of the kernels that `_run_trials` calls from other files: numba
+    checks only the cached function's own file, so a change in a callee must change the cache
+    entry's name (see trial_loop)."""
+    here = Path(__file__).parent
+    digest = hashlib.sha256()
+    for name in ("network.py", "rules.py", "task.py"):
+        digest.update((here / name).read_bytes())
+    return digest.hexdigest()[:12]
 
-    @kernel
-    def run_trials(X, T, Z, z_first, V, W, S, r_hat, start, stop, lam, eta_w, eta_sigma,
-                   eta_hidden, discount, c_sigma, basis, sigma_input, weight_input, lower, upper,
-                   rewards):
-        """Trials [start, stop) of B lanes (networks on the same run, see network.lane_kernels),
-        in place on V, W, S (last axis = lane) and r_hat (B,); lane b's reward of trial t goes
-        to rewards[b, t]. Z holds the noise of trials z_first, z_first + 1, ... (the whole run
-        or one chunk of it).
 
-        Per trial: act (eqs. 1-3), the reward of the action as radians in scaled joint space
-        (eq. 12), learn with a = r - r_hat, then r_hat <- d r + (1 - d) r_hat."""
-        n_hidden = V.shape[1]
-        n_k, n_out = W.shape[0], W.shape[1]
-        u = np.empty((n_hidden, n_lanes))
-        y = np.empty((n_k, n_lanes))
-        eps = np.empty((n_k, n_out, n_lanes))
-        o = np.empty((n_out, n_lanes))
-        e = np.empty((n_out, n_lanes))
-        delta = np.empty((n_hidden, n_lanes))
-        a = np.empty(n_lanes)
-        r = np.empty(n_lanes)
-        ob = np.empty(n_out)
-        q = np.empty(n_out)
-        s = np.empty(n_out)
-        for trial in range(start, stop):
-            z = Z[trial - z_first]
-            forward(X[trial], V, W, S, z, lam, u, y, eps, o)
-            for b in range(n_lanes):
-                for j in range(n_out):
-                    ob[j] = o[j, b]
-                from_unit(ob, lower, upper, q)
-                to_unit(q, lower, upper, s)
-                r[b] = reward_eq12(T[trial], s)
-                a[b] = r[b] - r_hat[b]
-            update(X[trial], V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma,
-                   basis, sigma_input, weight_input, e, delta)
-            for b in range(n_lanes):
-                r_hat[b] = expected_reward_next(r_hat[b], r[b], discount)
-                rewards[b, trial] = r[b]
+# Placeholders: trial_loop binds a lane count and its kernels to these names in the globals it
+# gives each compiled copy of `_run_trials`.
+_n_lanes = 0
+_forward = _update = None
 
-    return run_trials
+
+def _run_trials(X, T, Z, z_first, V, W, S, r_hat, start, stop, lam, eta_w, eta_sigma,
+                eta_hidden, discount, c_sigma, basis, sigma_input, weight_input, lower, upper,
+                rewards):
+    """Trials [start, stop) of B lanes (networks on the same run, see network.lane_kernels),
+    in place on V, W, S (last axis = lane) and r_hat (B,); lane b's reward of trial t goes
+    to rewards[b, t]. Z holds the noise of trials z_first, z_first + 1, ... (the whole run
+    or one chunk of it).
+
+    Per trial: act (eqs. 1-3), the reward of the action as radians in scaled joint space
+    (eq. 12), learn with a = r - r_hat, then r_hat <- d r + (1 - d) r_hat."""
+    n_hidden = V.shape[1]
+    n_k, n_out = W.shape[0], W.shape[1]
+    u = np.empty((n_hidden, _n_lanes))
+    y = np.empty((n_k, _n_lanes))
+    eps = np.empty((n_k, n_out, _n_lanes))
+    o = np.empty((n_out, _n_lanes))
+    e = np.empty((n_out, _n_lanes))
+    delta = np.empty((n_hidden, _n_lanes))
+    a = np.empty(_n_lanes)
+    r = np.empty(_n_lanes)
+    ob = np.empty(n_out)
+    q = np.empty(n_out)
+    s = np.empty(n_out)
+    for trial in range(start, stop):
+        z = Z[trial - z_first]
+        _forward(X[trial], V, W, S, z, lam, u, y, eps, o)
+        for b in range(_n_lanes):
+            for j in range(n_out):
+                ob[j] = o[j, b]
+            from_unit(ob, lower, upper, q)
+            to_unit(q, lower, upper, s)
+            r[b] = reward_eq12(T[trial], s)
+            a[b] = r[b] - r_hat[b]
+        _update(X[trial], V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma,
+                basis, sigma_input, weight_input, e, delta)
+        for b in range(_n_lanes):
+            r_hat[b] = expected_reward_next(r_hat[b], r[b], discount)
+            rewards[b, trial] = r[b]
 
 
 @functools.lru_cache(maxsize=None)
 def trial_loop(n_lanes: int):
-    """The compiled trial loop `run_trials` for `n_lanes` lanes:
+    """The compiled trial loop `run_trials` for `n_lanes` lanes (a compile-time constant, see
+    `lane_kernels`):
     run_trials(X, T, Z, z_first, V, W, S, r_hat, start, stop, lam, eta_w, eta_sigma,
                eta_hidden, discount, c_sigma, basis, sigma_input, weight_input, lower, upper,
-               rewards)"""
-    return _compile_trial_loop(int(n_lanes))
+               rewards)
+
+    `_run_trials` gets the lane count and its kernels as globals of its own, not as a closure:
+    numba keys a closure's cache entry on the pickled kernels, which differ in every process,
+    so a closure was compiled again (~1 s) and added to the disk cache at every start. The
+    name is unique per lane count and callees' sources, so cache entries never mix."""
+    n_lanes = int(n_lanes)
+    forward, update = lane_kernels(n_lanes)
+    namespace = dict(_run_trials.__globals__, _n_lanes=n_lanes, _forward=forward,
+                     _update=update)
+    fn = types.FunctionType(_run_trials.__code__, namespace, f"run_trials_{n_lanes}")
+    fn.__qualname__ = f"run_trials_{n_lanes}_lanes_{_run_trials_source_digest()}"
+    fn.__doc__ = _run_trials.__doc__
+    return kernel(fn)
 
 
 def lanes_of(params: Parameters, n_lanes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,14 +1,22 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ssrl_ros.core.datasets import get_kind
 from ssrl_ros.core.engine import (ExperimentConfig, prepare_run, run_experiment, simulate,
                                   simulate_many, simulate_rules, simulate_run)
+from ssrl_ros.core.jit import HAVE_NUMBA
 from ssrl_ros.core.network import Network, lane_kernels
 from ssrl_ros.core.robot import puma560
 from ssrl_ros.core.rules import RULE_NAMES, HyperParameters
 from ssrl_ros.core.task import from_unit, joint_reward
 from ssrl_ros.errors import ParameterError
+
+ROOT = Path(__file__).resolve().parents[2]
 
 KINDS = ["3x3", "6x3", "6x6", "21x3", "30x3", "24x6"]
 
@@ -187,3 +195,17 @@ def test_compiled_kernels_agree_with_the_numpy_reference():
         for b, rule in enumerate(rules):
             np.testing.assert_allclose(simulate(inputs, rule).rewards, rewards[b], rtol=0,
                                        atol=1e-9, err_msg=f"{kind} {rule}")
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba's disk cache")
+def test_a_second_process_takes_the_trial_loop_from_the_disk_cache():
+    """The compiled trial loop is reused across processes: compiling it again costs every
+    experiment and learner start ~1 s and adds a file to the cache each time."""
+    code = ("from ssrl_ros.core.engine import prepare_run, simulate_many\n"
+            "simulate_many(prepare_run('3x3', 20, 0, 0), ['SSin', 'RSnn'])\n")
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1", PYTHONPATH=str(ROOT))
+    logs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                           text=True, check=True).stdout for _ in range(2)]
+    second = [line for line in logs[1].splitlines() if "run_trials_2_lanes" in line]
+    assert any(line.startswith("[cache] data loaded") for line in second), logs[1]
+    assert not any("saved" in line for line in second), logs[1]
