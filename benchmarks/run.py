@@ -76,10 +76,16 @@ def useful_flops_per_trial(kind: str) -> int:
 
 
 def engine_full(runs: int, trials: int) -> tuple[float, float]:
-    code = ("import time, resource, sys; sys.path.insert(0, %r)\n"
+    """(wall s, peak RSS MB) of the full protocol in a fresh process, end to end: the import
+    and the compiled kernels' load from numba's disk cache included (a process before it
+    fills that cache, as any earlier run does), the report excluded."""
+    warm = ("import sys; sys.path.insert(0, %r)\n"
             "from ssrl_ros.core.engine import ExperimentConfig, run_experiment\n"
-            "run_experiment(ExperimentConfig(kinds=['3x3'], runs=1, trials=200))\n"  # compile
-            "t = time.perf_counter()\n"
+            "run_experiment(ExperimentConfig(kinds=['3x3'], runs=1, trials=200))\n" % str(ROOT))
+    subprocess.run([sys.executable, "-c", warm], check=True, env=ENV)
+    code = ("import time; t = time.perf_counter()\n"
+            "import resource, sys; sys.path.insert(0, %r)\n"
+            "from ssrl_ros.core.engine import ExperimentConfig, run_experiment\n"
             "run_experiment(ExperimentConfig(runs=%d, trials=%d))\n"
             "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
             % (str(ROOT), runs, trials))
@@ -212,8 +218,8 @@ def main() -> int:
     wall, rss = min(walls), max(rss)
     work = 6 * 8 * runs * trials
     other = f" (runs: {', '.join(f'{w:.1f}' for w in walls)})" if len(walls) > 1 else ""
-    row(f"batch engine, full protocol ({work / 1e6:.0f} M network-trials), best", f"{wall:.1f} s"
-        + other, "<= 15 s (50 runs)")
+    row(f"batch engine, full protocol ({work / 1e6:.0f} M network-trials), fresh process, best",
+        f"{wall:.1f} s" + other, "<= 15 s (50 runs)")
     row("batch engine peak RSS", f"{rss:.0f} MB", "<= 2048 MB")
 
     t_eng, t_ref, flops = engine_vs_reference(500 if q else 1000)
