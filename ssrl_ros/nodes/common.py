@@ -13,6 +13,7 @@ wrong action and would advance the lockstep clock twice; with the stamp, every n
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import math
 import os
 import time
@@ -313,12 +314,24 @@ def shared_executor_options(nodes: Sequence[Node]) -> dict:
     return {"batch_period_s": min(periods)} if min(periods) > 0 else {}
 
 
+def _enable_faulthandler() -> None:
+    """A crash in native code (rclpy, the middleware) then leaves the Python stacks in the
+    node's log (stderr), not just an exit code."""
+    if faulthandler.is_enabled():
+        return
+    try:
+        faulthandler.enable()
+    except (AttributeError, OSError, RuntimeError, ValueError):  # stderr without a file
+        pass
+
+
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Jazzy-style main: init, build the nodes, spin them on one executor until one of them
     says it is done (a `done` future, if it has one) or until Ctrl-C, then shut down cleanly:
     each node's `close()` (if any) in reverse order. Returns the exit code."""
     from ..errors import SsrlError
 
+    _enable_faulthandler()
     rclpy.init(args=args)
     nodes: list[Node] = []
     executor = None

@@ -2,6 +2,7 @@
 
 import shutil
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -331,3 +332,17 @@ def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
     probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 250, 60,
                      "trial 250")
     interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args)
+
+
+def test_a_crash_in_native_code_leaves_the_python_stacks_in_the_log(launch):
+    """A node that dies of SIGSEGV (as rclpy can, on shutdown) says where it was."""
+    node = launch("learner", "3x3")
+    deadline = time.monotonic() + 60
+    while "3 inputs" not in node.text():
+        assert node.proc.poll() is None and time.monotonic() < deadline, node.text()
+        time.sleep(0.1)
+    node.proc.send_signal(signal.SIGSEGV)
+    assert node.wait(20) == -signal.SIGSEGV
+    text = node.text()
+    assert "Fatal Python error: Segmentation fault" in text, text
+    assert "ssrl_ros/nodes/common.py" in text, text  # the main thread's stack, in run_nodes
