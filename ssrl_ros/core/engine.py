@@ -13,8 +13,8 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
-import types
 import threading
+import types
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -35,13 +35,16 @@ from .task import from_unit, reward_eq12, to_unit
 
 
 def _run_trials_source_digest() -> str:
-    """A digest of the sources of the kernels that `_run_trials` calls from other files: numba
-    checks only the cached function's own file, so a change in a callee must change the cache
-    entry's name (see trial_loop)."""
+    """A digest of the sources of the kernels that `_run_trials` calls from other files and of
+    the compile flags (jit.py): numba checks only the cached function's own file, so a change
+    there must change the cache entry's name (see trial_loop)."""
     here = Path(__file__).parent
     digest = hashlib.sha256()
-    for name in ("network.py", "rules.py", "task.py"):
-        digest.update((here / name).read_bytes())
+    for name in ("network.py", "rules.py", "task.py", "jit.py"):
+        try:
+            digest.update((here / name).read_bytes())
+        except OSError:  # installed without sources: numba cannot cache then anyway
+            digest.update(name.encode())
     return digest.hexdigest()[:12]
 
 
@@ -243,8 +246,16 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
     trials = int(trials)
     if int(chunk) < 1:
         raise ParameterError(f"chunk must be >= 1 trial, got {chunk}")
+    if not kinds or not rules:
+        raise ParameterError("at least one kind and one rule are needed")
     if len(outs) != len(kinds):
         raise ParameterError(f"{len(kinds)} kinds need as many reward arrays, got {len(outs)}")
+    for name, out in zip(kinds, outs):  # the kernel writes without bounds checks
+        if (not isinstance(out, np.ndarray) or out.shape != (len(rules), trials)
+                or out.dtype != np.float64 or not out.flags.c_contiguous or
+                not out.flags.writeable):
+            raise ParameterError(f"the rewards of {name} need a writable C-contiguous float64 "
+                                 f"array of shape ({len(rules)}, {trials})")
     poses = dict(poses or {})
     codes = rule_lanes(rules)  # also validates the names
     run_trials = trial_loop(len(rules))
@@ -278,7 +289,7 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
         low = min(k.trial * k.size for k in active)
         stream[: end - low] = stream[low - base: end - base]  # the tail still to be read
         base = low
-        top = min(needed, base + capacity)
+        top = min(needed, end + int(chunk) * widest)  # the tail left is < widest
         noise.standard_normal(out=stream[end - base: top - base])
         end = top
         for k in active:
@@ -371,7 +382,6 @@ class ExperimentConfig:
                    trials=int(d["trials"]), seed=int(d["seed"]),
                    hyper=HyperParameters(**d.get("hyper", {})), layout=layout,
                    hidden_units=d.get("hidden_units"))
-
 
 
 def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,

@@ -110,12 +110,18 @@ def test_kinds_sharing_a_runs_noise_stream_give_their_own_runs(chunk):
     assert done == {(k, r): trials for k in kinds for r in RULE_NAMES}
 
 
-def test_simulate_run_rejects_a_bad_chunk_or_missing_outputs():
+def test_simulate_run_rejects_bad_chunks_kinds_and_outputs():
     out = np.empty((len(RULE_NAMES), 10))
     with pytest.raises(ParameterError, match="chunk"):
         simulate_run(["3x3"], 10, 0, 0, RULE_NAMES, HyperParameters(), [out], chunk=0)
     with pytest.raises(ParameterError, match="reward arrays"):
         simulate_run(["3x3", "6x6"], 10, 0, 0, RULE_NAMES, HyperParameters(), [out])
+    with pytest.raises(ParameterError, match="at least one kind"):
+        simulate_run([], 10, 0, 0, RULE_NAMES, HyperParameters(), [])
+    for bad in (np.empty((len(RULE_NAMES), 9)), np.empty((10, len(RULE_NAMES))).T,
+                np.empty((len(RULE_NAMES), 10), dtype=np.float32)):
+        with pytest.raises(ParameterError, match="C-contiguous float64"):
+            simulate_run(["3x3"], 10, 0, 0, RULE_NAMES, HyperParameters(), [bad])
 
 
 def test_lane_kernels_need_a_lane():
@@ -197,7 +203,8 @@ def test_compiled_kernels_agree_with_the_numpy_reference():
                                        atol=1e-9, err_msg=f"{kind} {rule}")
 
 
-@pytest.mark.skipif(not HAVE_NUMBA, reason="numba's disk cache")
+@pytest.mark.skipif(not HAVE_NUMBA or os.environ.get("NUMBA_DISABLE_JIT") == "1",
+                    reason="numba's disk cache")
 def test_a_second_process_takes_the_trial_loop_from_the_disk_cache():
     """The compiled trial loop is reused across processes: compiling it again costs every
     experiment and learner start ~1 s and adds a file to the cache each time."""
@@ -205,7 +212,7 @@ def test_a_second_process_takes_the_trial_loop_from_the_disk_cache():
             "simulate_many(prepare_run('3x3', 20, 0, 0), ['SSin', 'RSnn'])\n")
     env = dict(os.environ, NUMBA_DEBUG_CACHE="1", PYTHONPATH=str(ROOT))
     logs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                           text=True, check=True).stdout for _ in range(2)]
+                           text=True, check=True, timeout=300).stdout for _ in range(2)]
     second = [line for line in logs[1].splitlines() if "run_trials_2_lanes" in line]
     assert any(line.startswith("[cache] data loaded") for line in second), logs[1]
     assert not any("saved" in line for line in second), logs[1]

@@ -334,8 +334,9 @@ def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
     interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args)
 
 
-def test_a_crash_in_native_code_leaves_the_python_stacks_in_the_log(launch):
+def test_a_crash_in_native_code_leaves_the_python_stacks_in_the_log(launch, monkeypatch):
     """A node that dies of SIGSEGV (as rclpy can, on shutdown) says where it was."""
+    monkeypatch.delenv("PYTHONFAULTHANDLER", raising=False)  # the node must enable it itself
     node = launch("learner", "3x3")
     deadline = time.monotonic() + 60
     while "3 inputs" not in node.text():
