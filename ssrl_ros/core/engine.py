@@ -384,13 +384,26 @@ class ExperimentConfig:
                    hidden_units=d.get("hidden_units"))
 
 
+def experiment_jobs(cfg: ExperimentConfig, workers: int) -> list[tuple[int, list[str]]]:
+    """The jobs of an experiment, (run, kinds): every kind of a run in one job, so they share
+    its noise stream, when there are runs enough to keep the workers busy; otherwise one job
+    per run and joint count, so that a small experiment still uses every worker."""
+    if cfg.runs >= 4 * workers:
+        return [(run, list(cfg.kinds)) for run in range(cfg.runs)]
+    groups: dict[int, list[str]] = {}  # joint count -> the kinds that move that many joints
+    for kind in cfg.kinds:
+        groups.setdefault(get_kind(kind).n_joints, []).append(kind)
+    return [(run, kinds) for run in range(cfg.runs) for kinds in groups.values()]
+
+
 def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
                    workers: int | None = None) -> dict[str, np.ndarray]:
     """Rewards per kind, shape (rules, runs, trials), float64.
 
-    One job per run: every kind and rule on it (`simulate_run`: the kinds share the run's
-    noise stream, and the kinds that move the same joints share its poses). Jobs run on a
-    thread pool (numpy's generators and the kernels release the GIL); a few are in flight."""
+    The jobs (`experiment_jobs`) run every rule of some kinds on one run (`simulate_run`: the
+    kinds share the run's noise stream, and the kinds that move the same joints share its
+    poses) on a thread pool (numpy's generators and the kernels release the GIL); a few are in
+    flight."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     results = {kind: np.empty((len(cfg.rules), cfg.runs, cfg.trials)) for kind in cfg.kinds}
     lock = threading.Lock()
@@ -401,19 +414,20 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
             with lock:
                 progress(kind, rule, n)
 
-    def job(run: int) -> None:
+    def job(run: int, kinds: list[str]) -> None:
         # contiguous (rules, trials) blocks: one compiled variant of the loop for every run
         if not hasattr(local, "rewards"):
-            local.rewards = [np.empty((len(cfg.rules), cfg.trials)) for _ in cfg.kinds]
-        simulate_run(cfg.kinds, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, local.rewards,
-                     cfg.layout, cfg.hidden_units, buffers=local.__dict__, progress=report)
-        for kind, rewards in zip(cfg.kinds, local.rewards):
+            local.rewards = {k: np.empty((len(cfg.rules), cfg.trials)) for k in cfg.kinds}
+        outs = [local.rewards[k] for k in kinds]
+        simulate_run(kinds, cfg.trials, cfg.seed, run, cfg.rules, cfg.hyper, outs, cfg.layout,
+                     cfg.hidden_units, buffers=local.__dict__, progress=report)
+        for kind, rewards in zip(kinds, outs):
             results[kind][:, run] = rewards
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
         inflight: deque[Future] = deque()
-        for run in range(cfg.runs):
-            inflight.append(pool.submit(job, run))
+        for run, kinds in experiment_jobs(cfg, workers):
+            inflight.append(pool.submit(job, run, kinds))
             while len(inflight) > 2 * workers:
                 inflight.popleft().result()
         while inflight:

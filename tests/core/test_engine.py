@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from ssrl_ros.core.datasets import get_kind
-from ssrl_ros.core.engine import (ExperimentConfig, prepare_run, run_experiment, simulate,
-                                  simulate_many, simulate_rules, simulate_run)
+from ssrl_ros.core.engine import (ExperimentConfig, experiment_jobs, prepare_run, run_experiment,
+                                  simulate, simulate_many, simulate_rules, simulate_run)
 from ssrl_ros.core.jit import HAVE_NUMBA
 from ssrl_ros.core.network import Network, lane_kernels
 from ssrl_ros.core.robot import puma560
@@ -139,8 +139,11 @@ def test_rule_switch_in_engine_equals_switch_in_network():
 
 
 def test_engine_is_deterministic_and_independent_of_workers():
-    cfg = ExperimentConfig(kinds=["3x3", "24x6"], rules=["SSin", "RSnn"], runs=3, trials=500,
-                           seed=9)
+    """4 runs: one job per run on 1 worker, one per run and joint count on 2 (experiment_jobs);
+    either way the same results."""
+    cfg = ExperimentConfig(kinds=["3x3", "24x6", "6x3"], rules=["SSin", "RSnn"], runs=4,
+                           trials=500, seed=9)
+    assert len(experiment_jobs(cfg, 1)) == 4 and len(experiment_jobs(cfg, 2)) == 8
     a = run_experiment(cfg, workers=1)
     b = run_experiment(cfg, workers=2)
     for k in cfg.kinds:
@@ -148,6 +151,15 @@ def test_engine_is_deterministic_and_independent_of_workers():
     other = run_experiment(ExperimentConfig(kinds=["3x3"], rules=["SSin"], runs=1, trials=500,
                                             seed=10))
     assert not np.array_equal(other["3x3"][0, 0], a["3x3"][0, 0])
+
+
+@pytest.mark.parametrize("runs,workers", [(1, 2), (3, 2), (8, 2), (50, 2), (2, 1)])
+def test_experiment_jobs_cover_every_kind_and_run_once(runs, workers):
+    cfg = ExperimentConfig(runs=runs, trials=10)
+    jobs = experiment_jobs(cfg, workers)
+    pairs = [(run, kind) for run, kinds in jobs for kind in kinds]
+    assert sorted(pairs) == sorted((run, kind) for run in range(runs) for kind in cfg.kinds)
+    assert len(jobs) >= min(runs * 2, 2 * workers)  # 2 joint counts: every worker gets work
 
 
 def test_rules_of_a_run_share_data_init_and_noise():
