@@ -424,6 +424,7 @@ def run_experiment(cfg: ExperimentConfig, progress: Progress | None = None,
         for kind, rewards in zip(kinds, outs):
             results[kind][:, run] = rewards
 
+    trial_loop(len(cfg.rules))  # built once here: the workers would each build and load it
     with ThreadPoolExecutor(max_workers=workers) as pool:
         inflight: deque[Future] = deque()
         for run, kinds in experiment_jobs(cfg, workers):
