@@ -229,8 +229,7 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
                  hyper: HyperParameters, outs: Sequence[np.ndarray],
                  layout: PhaseLayout | None = None, hidden_units: int | None = None,
                  chunk: int = NOISE_CHUNK, buffers: dict | None = None,
-                 progress: Progress | None = None,
-                 poses: dict[int, PoseSample] | None = None) -> None:
+                 progress: Progress | None = None) -> None:
     """Every rule of every kind of `kinds` on run `run`; outs[i] (len(rules), trials) gets the
     rewards of kinds[i].
 
@@ -240,8 +239,7 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
     with K x J synapses reads normals [t K J, (t + 1) K J) of it. So the stream is drawn once,
     `chunk` trials of the largest kind at a time, into a reused buffer (the draws are
     sequential, so the values are those of one draw), and every kind runs the trials whose
-    noise is in the buffer. `poses`, if given, maps a joint count to this run's `run_poses`
-    (kinds that move the same joints share them)."""
+    noise is in the buffer. Kinds that move the same joints share the run's poses."""
     seeds = run_seeds(seed, run)
     trials = int(trials)
     if int(chunk) < 1:
@@ -256,7 +254,7 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
                 not out.flags.writeable):
             raise ParameterError(f"the rewards of {name} need a writable C-contiguous float64 "
                                  f"array of shape ({len(rules)}, {trials})")
-    poses = dict(poses or {})
+    poses: dict[int, PoseSample] = {}  # joint count -> this run's poses
     codes = rule_lanes(rules)  # also validates the names
     run_trials = trial_loop(len(rules))
     lanes: list[_KindOnRun] = []
@@ -265,9 +263,6 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
         sample = poses.get(kind.n_joints)
         if sample is None:
             sample = poses[kind.n_joints] = run_poses(kind.n_joints, trials, seed, run, layout)
-        elif sample.trials != trials or sample.layout.key() != (layout or get_layout()).key():
-            raise ParameterError(f"poses of {sample.trials} trials ({sample.layout.name}) given "
-                                 f"for {trials} trials ({(layout or get_layout()).name})")
         params = init_parameters(generator(seeds.init), kind.n_inputs, kind.n_joints,
                                  hidden_units)
         lanes.append(_KindOnRun(name, dataset_from_poses(kind, sample),
@@ -307,20 +302,6 @@ def simulate_run(kinds: Sequence[str], trials: int, seed: int, run: int, rules: 
             if progress is not None:
                 for rule in rules:
                     progress(k.name, rule, n)
-
-
-def simulate_rules(kind_name: str, trials: int, seed: int, run: int, rules: Sequence[str],
-                   hyper: HyperParameters, out: np.ndarray, layout: PhaseLayout | None = None,
-                   hidden_units: int | None = None, chunk: int = NOISE_CHUNK,
-                   buffers: dict | None = None,
-                   progress: Callable[[str, int], None] | None = None,
-                   poses: PoseSample | None = None) -> None:
-    """Every rule of `rules` on run `run` of one kind, rewards into out (len(rules), trials):
-    `simulate_run` with one kind."""
-    report = None if progress is None else (lambda kind, rule, n: progress(rule, n))
-    simulate_run([kind_name], trials, seed, run, rules, hyper, [out], layout, hidden_units,
-                 chunk, buffers, report,
-                 None if poses is None else {get_kind(kind_name).n_joints: poses})
 
 
 def run_poses(n_joints: int, trials: int, seed: int, run: int,

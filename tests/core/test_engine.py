@@ -8,7 +8,7 @@ import pytest
 
 from ssrl_ros.core.datasets import get_kind
 from ssrl_ros.core.engine import (ExperimentConfig, experiment_jobs, prepare_run, run_experiment,
-                                  simulate, simulate_many, simulate_rules, simulate_run)
+                                  simulate, simulate_many, simulate_run)
 from ssrl_ros.core.jit import HAVE_NUMBA
 from ssrl_ros.core.network import Network, lane_kernels
 from ssrl_ros.core.robot import puma560
@@ -85,7 +85,7 @@ def test_chunked_noise_gives_the_same_run(chunk):
     """Drawing the noise in chunks (any size, one reused buffer) changes no value."""
     hyper = HyperParameters(c_sigma=0.7)
     out = np.empty((len(RULE_NAMES), 400))
-    simulate_rules("6x3", 400, 5, 2, RULE_NAMES, hyper, out, chunk=chunk, buffers={})
+    simulate_run(["6x3"], 400, 5, 2, RULE_NAMES, hyper, [out], chunk=chunk, buffers={})
     np.testing.assert_array_equal(out, simulate_many(prepare_run("6x3", 400, 5, 2), RULE_NAMES,
                                                      hyper))
 
