@@ -16,6 +16,8 @@ import contextlib
 import faulthandler
 import math
 import os
+import signal
+import sys
 import time
 from typing import Any, Callable, Sequence
 
@@ -325,6 +327,42 @@ def _enable_faulthandler() -> None:
         pass
 
 
+def stop_signal_thread() -> dict:
+    """Join rclpy's signal thread before anything of rclpy is destroyed; returns the Python
+    signal handlers it replaced (for `restore_signal_handlers`).
+
+    On SIGINT or SIGTERM that thread triggers every executor's SIGINT guard condition and then
+    shuts the contexts down, while the main thread, woken by the same signal, is already
+    destroying the executor (freeing that guard condition and rclpy's list of them) and the
+    nodes: a use-after-free that killed nodes with SIGSEGV in rcl_trigger_guard_condition (a
+    core dump of a recorder stopped by SIGTERM showed it). Uninstalling rclpy's handlers joins
+    the thread. A further SIGINT or SIGTERM during the shutdown is then only reported, so that
+    the shutdown still finishes what it writes (SIGKILL stops it at once)."""
+    from rclpy.signals import uninstall_signal_handlers
+
+    uninstall_signal_handlers()
+    reported: list[int] = []
+
+    def already_stopping(signum, frame) -> None:
+        if not reported:
+            reported.append(signum)
+            print(f"{signal.Signals(signum).name} while shutting down: finishing first "
+                  "(SIGKILL stops at once)", file=sys.stderr, flush=True)
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, already_stopping)
+        except ValueError:  # not the main thread: signals are not ours to handle there
+            pass
+    return previous
+
+
+def restore_signal_handlers(previous: dict) -> None:
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+
+
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Jazzy-style main: init, build the nodes, spin them on one executor until one of them
     says it is done (a `done` future, if it has one) or until Ctrl-C, then shut down cleanly:
@@ -365,7 +403,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             raise
         code = 0  # Ctrl-C while starting up: rclpy shut the context down under us
     finally:
+        handlers = stop_signal_thread()
         with contextlib.ExitStack() as stack:  # every step runs, last pushed first
+            stack.callback(restore_signal_handlers, handlers)
             stack.callback(rclpy.try_shutdown)
             for node in nodes:
                 stack.callback(node.destroy_node)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import random
 import signal
@@ -21,9 +22,20 @@ REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
 
 
+CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS, signal.SIGFPE, signal.SIGILL)
+
+
+def _no_core_dump() -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+
+
 class NodeProcess:
-    def __init__(self, node: str, log_dir: Path, kind: str = "6x6", remap=None, **params):
+    def __init__(self, node: str, log_dir: Path, kind: str = "6x6", remap=None, *,
+                 crash_expected: bool = False, **params):
         self.name = node
+        self.crash_expected = crash_expected  # a test that kills it with a crash signal
         self.log = log_dir / f"{node}-{time.monotonic_ns()}.log"
         cmd = [sys.executable, "-m", f"ssrl_ros.nodes.{node}", "--ros-args", "--params-file",
                str(CONFIG / f"{kind}.yaml")]
@@ -34,7 +46,7 @@ class NodeProcess:
         env = dict(os.environ, PYTHONUNBUFFERED="1",
                    PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
         self.proc = subprocess.Popen(cmd, stdout=open(self.log, "wb"), stderr=subprocess.STDOUT,
-                                     env=env)
+                                     env=env, preexec_fn=_no_core_dump if crash_expected else None)
 
     def wait(self, timeout: float) -> int:
         try:
@@ -60,14 +72,21 @@ class NodeProcess:
 def launch(tmp_path):
     procs: list[NodeProcess] = []
 
-    def start(node: str, kind: str = "6x6", remap=None, **params) -> NodeProcess:
-        p = NodeProcess(node, tmp_path, kind, remap, **params)
+    def start(node: str, kind: str = "6x6", remap=None, *, crash_expected: bool = False,
+              **params) -> NodeProcess:
+        p = NodeProcess(node, tmp_path, kind, remap, crash_expected=crash_expected, **params)
         procs.append(p)
         return p
 
     yield start
     for p in procs:
         p.stop()
+    # a node that died of a crash signal fails the test, whatever the test checked
+    crashed = [p for p in procs if not p.crash_expected and p.proc.returncode is not None
+               and -p.proc.returncode in CRASH_SIGNALS]
+    if crashed:
+        pytest.fail("\n".join(f"{p.name} died of {signal.Signals(-p.proc.returncode).name}:\n"
+                               f"{p.text()[-3000:]}" for p in crashed))
 
 
 @pytest.fixture(scope="session")
@@ -86,6 +105,7 @@ def ctx():
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     yield context
     rclpy.try_shutdown(context=context)
+    gc.collect()  # what the test left (executors and contexts refer to each other) goes now
 
 
 class Probe:
@@ -93,9 +113,14 @@ class Probe:
 
     def __init__(self, ros, name: str):
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
 
         self.ros = ros
         self.node = ros.create_node(name)
+        # an executor of its own: rclpy's global one keeps a half-consumed wait-set generator
+        # across calls, i.e. across tests and destroyed probes
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
         self.status: dict[str, dict[str, str]] = {}
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
 
@@ -109,7 +134,7 @@ class Probe:
     def spin_until(self, predicate, timeout: float, what: str = "") -> None:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            self.ros.spin_once(self.node, timeout_sec=0.05)
+            self.executor.spin_once(timeout_sec=0.05)
             if predicate():
                 return
         raise AssertionError(f"timed out after {timeout} s waiting for {what}; "
@@ -118,7 +143,7 @@ class Probe:
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.ros.spin_once(self.node, timeout_sec=0.05)
+            self.executor.spin_once(timeout_sec=0.05)
 
     def set_parameters(self, node: str, **values):
         from rclpy.parameter import Parameter
@@ -129,7 +154,7 @@ class Probe:
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
                                                 for k, v in values.items()])
         fut = client.call_async(req)
-        self.ros.spin_until_future_complete(self.node, fut, timeout_sec=20)
+        self.executor.spin_until_future_complete(fut, timeout_sec=20)
         self.node.destroy_client(client)
         return fut.result().results
 
@@ -140,11 +165,12 @@ class Probe:
         client = self.node.create_client(GetParameters, f"/{node}/get_parameters")
         assert client.wait_for_service(timeout_sec=20)
         fut = client.call_async(GetParameters.Request(names=list(names)))
-        self.ros.spin_until_future_complete(self.node, fut, timeout_sec=20)
+        self.executor.spin_until_future_complete(fut, timeout_sec=20)
         self.node.destroy_client(client)
         return [parameter_value_to_python(v) for v in fut.result().values]
 
     def close(self) -> None:
+        self.executor.shutdown()
         self.node.destroy_node()
 
 

@@ -97,6 +97,8 @@ def test_shutdown_of_the_context_ends_spin(ctx):
     except rclpy.executors.ExternalShutdownException:
         pass
     assert 0.2 < time.monotonic() - start < 5
+    ex.shutdown()
+    node.destroy_node()
 
 
 def test_batching_takes_every_message_in_order_with_fewer_wake_ups(ctx):

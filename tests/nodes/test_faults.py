@@ -337,7 +337,7 @@ def test_whole_graph_interrupted_and_restarted(launch, probe, tmp_path):
 def test_a_crash_in_native_code_leaves_the_python_stacks_in_the_log(launch, monkeypatch):
     """A node that dies of SIGSEGV (as rclpy can, on shutdown) says where it was."""
     monkeypatch.delenv("PYTHONFAULTHANDLER", raising=False)  # the node must enable it itself
-    node = launch("learner", "3x3")
+    node = launch("learner", "3x3", crash_expected=True)
     deadline = time.monotonic() + 60
     while "3 inputs" not in node.text():
         assert node.proc.poll() is None and time.monotonic() < deadline, node.text()

@@ -177,7 +177,9 @@ def _record_while_publishing(launch, probe, tmp_path, seconds, stop_signal):
         probe.spin_for(0.01)
     probe.spin_for(0.2)
     rec.proc.send_signal(stop_signal)
-    rec.proc.wait(20)
+    code = rec.proc.wait(20)
+    if stop_signal != signal.SIGKILL:
+        assert code == 0, rec.text()  # finished the file and shut down without a crash
     return path, sent
 
 
