@@ -8,8 +8,8 @@ With --record the recorder runs in the reward node's process by default (nodes/c
 where it costs the graph much less than in a process of its own. --compose runs every node in
 one process.
 
-Stops all nodes on Ctrl-C (exit 130) and when one of them dies (its exit code is reported, exit
-1). DDS discovery is confined to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless
+Stops all nodes on Ctrl-C or SIGINT (exit 130), on SIGTERM (exit 143) and when one of them dies
+(its exit code is reported, exit 1). DDS discovery is confined to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless
 the caller set it.
 """
 
@@ -31,6 +31,30 @@ from . import OneLineParser
 from .progress import ProgressBar
 
 NODES = ("target_publisher", "learner", "reward")
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM: stop the graph cleanly."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum, frame) -> None:
+    raise Interrupted(signum)
+
+
+def _already_stopping(signum, frame) -> None:
+    print(f"\nbringup: {signal.Signals(signum).name}: already stopping the nodes (each gets "
+          "a few seconds, then SIGKILL)", file=sys.stderr)
+
+
+def _handle_stop_signals(handler) -> dict:
+    """SIGINT and SIGTERM both stop the graph. Set explicitly: a shell starts background jobs
+    with SIGINT ignored, and without a handler SIGTERM would end bringup at once, leaving its
+    nodes (in sessions of their own) running. Returns the handlers replaced."""
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,12 +120,16 @@ def node_environment() -> dict[str, str]:
 class Graph:
     """The graph's node processes (three, or four with a recorder of its own)."""
 
-    def __init__(self, commands: dict[str, list[str]], log_dir: Path):
+    def __init__(self, log_dir: Path):
+        self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
+
+    def start(self, commands: dict[str, list[str]]) -> None:
+        """Start the processes (stop() stops those started, should this be interrupted)."""
         env = node_environment()
         for name, cmd in commands.items():
-            log = log_dir / f"{name}.log"
+            log = self.log_dir / f"{name}.log"
             self.logs[name] = log
             self.procs[name] = subprocess.Popen(cmd, env=env, stdout=open(log, "wb"),
                                                 stderr=subprocess.STDOUT,
@@ -144,8 +172,12 @@ def _progress_listener(bar: ProgressBar):
     """A tiny rclpy node in this process that follows the target publisher's progress."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=None)
+    # bringup handles SIGINT and SIGTERM itself: rclpy's signal thread would shut the context
+    # down concurrently with the listener's destruction below
+    rclpy.init(args=["--ros-args", "--disable-rosout-logs"],
+               signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("bringup_progress")
 
     def on_diag(msg: DiagnosticArray) -> None:
@@ -254,10 +286,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"bringup: {args.kind}, rule {args.rule or '(params file)'}, logs in {work}",
           file=sys.stderr)
     t0 = time.monotonic()
-    graph = Graph(commands, work)
+    graph = Graph(work)
     rclpy_mod = node = None
     code = 0
+    previous_handlers = _handle_stop_signals(_interrupt)
     try:
+        graph.start(commands)
         if not args.quiet:
             rclpy_mod, node = _progress_listener(bar)
         while True:
@@ -280,14 +314,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                       f"{graph.tail(name)}", file=sys.stderr)
                 code = 1
                 break
-    except KeyboardInterrupt:
-        print("\nbringup: interrupted, stopping the nodes", file=sys.stderr)
-        code = 130
+    except (KeyboardInterrupt, Interrupted) as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"\nbringup: interrupted ({signal.Signals(signum).name}), stopping the nodes",
+              file=sys.stderr)
+        code = 128 + signum
     finally:
+        _handle_stop_signals(_already_stopping)
         graph.stop(last=[n for n, ns in processes.items() if "recorder" in ns])
         if node is not None:
             node.destroy_node()
             rclpy_mod.try_shutdown()
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
     wall = time.monotonic() - t0
     if code == 0:
         bar.done = bar.total

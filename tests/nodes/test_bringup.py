@@ -1,11 +1,15 @@
-"""bringup: three node processes, a progress bar, a summary; clean stops on crash and Ctrl-C."""
+"""bringup: three node processes, a progress bar, a summary; clean stops on crash, Ctrl-C
+and SIGTERM."""
 
+import contextlib
 import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pytest
 
 from .conftest import REPO
 
@@ -75,16 +79,28 @@ def test_bringup_stops_everything_when_a_node_crashes():
     assert set(node_processes()) <= before
 
 
-def test_bringup_ctrl_c_stops_cleanly():
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_bringup_ctrl_c_and_sigterm_stop_cleanly(sig):
+    """Started as a shell starts a background job (SIGINT ignored), bringup still stops on
+    SIGINT; on SIGTERM too, and either way no node is left running."""
     before = set(node_processes())
-    p = bringup("--kind", "6x6", "--trials", "200000", "--quiet")
-    time.sleep(6)
-    assert p.poll() is None
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    assert p.returncode == 130 and "interrupted" in err
-    time.sleep(0.5)
-    assert set(node_processes()) <= before
+    p = bringup("--kind", "6x6", "--trials", "200000", "--quiet",
+                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        time.sleep(6)
+        assert p.poll() is None
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 128 + sig and f"interrupted ({sig.name})" in err, err
+        time.sleep(0.5)
+        assert set(node_processes()) <= before
+    finally:  # a failure here must not leave a 200 000-trial graph running into other tests
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+        for pid in set(node_processes()) - before:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_bringup_rejects_bad_arguments():
