@@ -238,17 +238,18 @@ def main() -> int:
         f"{tp_us:.1f} / {learner_us:.1f} / {reward_us:.1f} us")
 
     g_trials, pairs = (3000, 1) if q else (20000, 3)
-    rtt = pingpong(3 if q else 5)
     rtt_lean = pingpong(3 if q else 5, "lean")
-    row("DDS ping-pong, two rclpy processes (rclpy executor)", f"{rtt:.0f} round trips/s")
     row("DDS ping-pong, two rclpy processes (LeanExecutor)", f"{rtt_lean:.0f} round trips/s")
     skel_typed = skeleton(3 if q else 5, "typed")
     skel_raw = skeleton(3 if q else 5, "raw")
     row("protocol skeleton, 3 processes, rclpy message objects", f"{skel_typed:.0f} trials/s")
     row("protocol skeleton, 3 processes, serialized (as the nodes)", f"{skel_raw:.0f} trials/s")
     # plain and recorded runs alternate, so a slow spell of the machine hits both alike
-    plain, rec, rec_own, sizes, composed = [], [], [], [], []
+    # and each plain run follows a ping-pong of its own: the ratio is taken pair by pair, since
+    # one ping-pong alone varied by up to 1.5x between runs of the benchmark
+    plain, rec, rec_own, sizes, composed, rtts = [], [], [], [], [], []
     for i in range(pairs):
+        rtts.append(pingpong(3 if q else 5))
         plain.append(bringup("6x6", g_trials))
         composed.append(bringup("6x6", g_trials, compose=True))
         rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}_{i}.mcap")
@@ -263,7 +264,14 @@ def main() -> int:
     spread = f" ({min(plain):.0f}-{max(plain):.0f})" if pairs > 1 else ""
     row(f"bringup 6x6, {g_trials} trials, median of {pairs}", f"{p_med:.0f} trials/s{spread}",
         ">= 1000")
-    row("  trials/s / round trips/s (rclpy executor)", f"{p_med / rtt:.2f}", ">= 0.5")
+    rtt = statistics.median(rtts)
+    spread = f" ({min(rtts):.0f}-{max(rtts):.0f})" if pairs > 1 else ""
+    row(f"DDS ping-pong, two rclpy processes (rclpy executor), median of {pairs}",
+        f"{rtt:.0f} round trips/s{spread}")
+    ratios = [p / r for p, r in zip(plain, rtts)]
+    row("  trials/s / round trips/s (rclpy executor; median of the pairs)",
+        f"{statistics.median(ratios):.2f}" + (f" ({min(ratios):.2f}-{max(ratios):.2f})"
+                                               if pairs > 1 else ""), ">= 0.5")
     row("  trials/s / round trips/s (LeanExecutor)", f"{p_med / rtt_lean:.2f}")
     row("  trials/s / serialized skeleton trials/s (the nodes' own cost)",
         f"{p_med / skel_raw:.2f}")
