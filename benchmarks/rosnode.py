@@ -5,6 +5,8 @@ import contextlib
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
+from ssrl_ros.nodes.common import restore_signal_handlers, stop_signal_thread
+
 
 @contextlib.contextmanager
 def node_on(name: str, make_executor):
@@ -19,6 +21,8 @@ def node_on(name: str, make_executor):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        handlers = stop_signal_thread()  # before anything is destroyed (see its docstring)
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+        restore_signal_handlers(handlers)
