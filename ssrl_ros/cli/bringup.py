@@ -9,8 +9,8 @@ where it costs the graph much less than in a process of its own. --compose runs 
 one process.
 
 Stops all nodes on Ctrl-C or SIGINT (exit 130), on SIGTERM (exit 143) and when one of them dies
-(its exit code is reported, exit 1). DDS discovery is confined to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless
-the caller set it.
+(its exit code is reported, exit 1). DDS discovery is confined to this machine
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) unless the caller set it.
 """
 
 from __future__ import annotations
