@@ -5,14 +5,16 @@ import contextlib
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from ssrl_ros.nodes.common import restore_signal_handlers, stop_signal_thread
+from ssrl_ros.nodes.common import ShutdownSignals
 
 
 @contextlib.contextmanager
 def node_on(name: str, make_executor):
     """rclpy initialised, a node `name` on `make_executor()`; Ctrl-C and SIGTERM end the block
     quietly; everything is shut down on the way out."""
+    signals = ShutdownSignals().install()
     rclpy.init()
+    signals.rclpy_handles_sigterm = True
     node = rclpy.create_node(name)
     ex = make_executor()
     ex.add_node(node)
@@ -21,8 +23,8 @@ def node_on(name: str, make_executor):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        handlers = stop_signal_thread()  # before anything is destroyed (see its docstring)
+        signals.stop_signal_thread()  # before anything is destroyed (see its docstring)
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-        restore_signal_handlers(handlers)
+        signals.restore()

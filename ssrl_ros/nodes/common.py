@@ -17,7 +17,6 @@ import faulthandler
 import math
 import os
 import signal
-import sys
 import time
 from typing import Any, Callable, Sequence
 
@@ -327,40 +326,62 @@ def _enable_faulthandler() -> None:
         pass
 
 
-def stop_signal_thread() -> dict:
-    """Join rclpy's signal thread before anything of rclpy is destroyed; returns the Python
-    signal handlers it replaced (for `restore_signal_handlers`).
+class ShutdownSignals:
+    """SIGINT and SIGTERM for a process whose nodes must shut down in one piece.
 
-    On SIGINT or SIGTERM that thread triggers every executor's SIGINT guard condition and then
-    shuts the contexts down, while the main thread, woken by the same signal, is already
-    destroying the executor (freeing that guard condition and rclpy's list of them) and the
-    nodes: a use-after-free that killed nodes with SIGSEGV in rcl_trigger_guard_condition (a
-    core dump of a recorder stopped by SIGTERM showed it). Uninstalling rclpy's handlers joins
-    the thread. A further SIGINT or SIGTERM during the shutdown is then only reported, so that
-    the shutdown still finishes what it writes (SIGKILL stops it at once)."""
-    from rclpy.signals import uninstall_signal_handlers
+    rclpy's signal thread, on SIGINT or SIGTERM, triggers every executor's SIGINT guard
+    condition and then shuts the contexts down, while the main thread, woken by the same signal,
+    is already destroying the executor (freeing that guard condition and rclpy's list of them)
+    and the nodes: a use-after-free that killed nodes with SIGSEGV in rcl_trigger_guard_condition
+    (a core dump of a recorder stopped by SIGTERM showed it). So `stop_signal_thread()` comes
+    before anything is destroyed: uninstalling rclpy's handlers joins that thread.
 
-    uninstall_signal_handlers()
-    reported: list[int] = []
+    `install()` before rclpy.init puts this object's handler under rclpy's (rclpy calls the
+    handler it found, and puts it back when uninstalled), so no signal ever meets the default
+    action. The first signal acts like Python's defaults (SIGINT: KeyboardInterrupt; SIGTERM
+    before rclpy's handler is up: exit 143) and leaves a running graph's SIGTERM to rclpy (its
+    context shutdown ends the spin between callbacks). Every later signal is only reported, so
+    that the shutdown finishes what it writes (SIGKILL stops it at once)."""
 
-    def already_stopping(signum, frame) -> None:
-        if not reported:
-            reported.append(signum)
-            print(f"{signal.Signals(signum).name} while shutting down: finishing first "
-                  "(SIGKILL stops at once)", file=sys.stderr, flush=True)
+    def __init__(self) -> None:
+        self.rclpy_handles_sigterm = False
+        self.stopping = False
+        self._reported = False
+        self._previous: dict = {}
 
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            previous[sig] = signal.signal(sig, already_stopping)
-        except ValueError:  # not the main thread: signals are not ours to handle there
-            pass
-    return previous
+    def install(self) -> "ShutdownSignals":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._previous[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: signals are not ours to handle there
+                pass
+        return self
 
+    def _handle(self, signum, frame) -> None:
+        if self.stopping:
+            if not self._reported:
+                self._reported = True
+                os.write(2, f"{signal.Signals(signum).name} while shutting down: finishing "
+                            "first (SIGKILL stops at once)\n".encode())
+            return
+        self.stopping = True  # the first signal starts the shutdown; later ones are reported
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        if not self.rclpy_handles_sigterm:
+            raise SystemExit(128 + signum)
 
-def restore_signal_handlers(previous: dict) -> None:
-    for sig, handler in previous.items():
-        signal.signal(sig, handler)
+    def stop_signal_thread(self) -> None:
+        """Signals are only reported from here on (if not already); rclpy's signal thread is
+        joined."""
+        from rclpy.signals import uninstall_signal_handlers
+
+        self.stopping = True
+        uninstall_signal_handlers()
+
+    def restore(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
@@ -370,7 +391,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     from ..errors import SsrlError
 
     _enable_faulthandler()
+    signals = ShutdownSignals().install()
     rclpy.init(args=args)
+    signals.rclpy_handles_sigterm = True
     nodes: list[Node] = []
     executor = None
     code = 0
@@ -403,9 +426,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             raise
         code = 0  # Ctrl-C while starting up: rclpy shut the context down under us
     finally:
-        handlers = stop_signal_thread()
+        signals.stop_signal_thread()
         with contextlib.ExitStack() as stack:  # every step runs, last pushed first
-            stack.callback(restore_signal_handlers, handlers)
+            stack.callback(signals.restore)
             stack.callback(rclpy.try_shutdown)
             for node in nodes:
                 stack.callback(node.destroy_node)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import os
 import random
+import resource
 import signal
 import subprocess
 import sys
@@ -25,9 +26,7 @@ CONFIG = REPO / "config"
 CRASH_SIGNALS = (signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS, signal.SIGFPE, signal.SIGILL)
 
 
-def _no_core_dump() -> None:
-    import resource
-
+def _no_core_dump() -> None:  # runs in the child between fork and exec: no imports there
     resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
 
 

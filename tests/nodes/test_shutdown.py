@@ -38,13 +38,15 @@ NODE = textwrap.dedent("""
 
 def _wait_for(proc: subprocess.Popen, lines: list[str], text: str, timeout: float) -> None:
     deadline = time.monotonic() + timeout
-    while not any(text in line for line in list(lines)):
+    while not any(line.startswith(text) for line in list(lines)):
         assert proc.poll() is None and time.monotonic() < deadline, "".join(lines)
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize("first", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_signal_thread_joined_first_and_a_second_signal_only_reported(first):
+@pytest.mark.parametrize("first, second, wait", [
+    (signal.SIGINT, signal.SIGTERM, True), (signal.SIGTERM, signal.SIGTERM, True),
+    (signal.SIGINT, signal.SIGINT, False)], ids=["SIGINT", "SIGTERM", "SIGINT-twice"])
+def test_signal_thread_joined_first_and_a_second_signal_only_reported(first, second, wait):
     env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-c", NODE], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
@@ -53,18 +55,21 @@ def test_signal_thread_joined_first_and_a_second_signal_only_reported(first):
                               daemon=True)
     reader.start()
     try:
-        _wait_for(proc, lines, "up", 60)
+        _wait_for(proc, lines, "up\n", 60)
         time.sleep(0.3)
         proc.send_signal(first)
-        _wait_for(proc, lines, "closing", 20)
-        proc.send_signal(signal.SIGTERM)  # mid-shutdown
+        if wait:
+            _wait_for(proc, lines, "closing", 20)  # mid-shutdown
+        else:
+            time.sleep(0.02)  # as soon as Python has run the first one's handler
+        proc.send_signal(second)
         proc.wait(20)
         reader.join(5)
         text = "".join(lines)
         assert proc.returncode == 0, text
         assert "closing; rclpy signal handlers NO" in text  # the thread is gone by then
         assert "closed" in text  # the second signal did not cut close() short
-        assert "SIGTERM while shutting down" in text
+        assert f"{second.name} while shutting down" in text
     finally:
         if proc.poll() is None:
             proc.kill()
