@@ -33,28 +33,33 @@ from .progress import ProgressBar
 NODES = ("target_publisher", "learner", "reward")
 
 
-class Interrupted(Exception):
-    """SIGINT or SIGTERM: stop the graph cleanly."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def _interrupt(signum, frame) -> None:
-    raise Interrupted(signum)
-
-
-def _already_stopping(signum, frame) -> None:
-    print(f"\nbringup: {signal.Signals(signum).name}: already stopping the nodes (each gets "
-          "a few seconds, then SIGKILL)", file=sys.stderr)
-
-
-def _handle_stop_signals(handler) -> dict:
-    """SIGINT and SIGTERM both stop the graph. Set explicitly: a shell starts background jobs
+class StopSignals:
+    """SIGINT and SIGTERM both stop the graph. The handler only records the first signal (the
+    main loop looks every 0.1 s), so no exception lands half-way through starting or stopping a
+    node process; later signals are reported. Set explicitly: a shell starts background jobs
     with SIGINT ignored, and without a handler SIGTERM would end bringup at once, leaving its
-    nodes (in sessions of their own) running. Returns the handlers replaced."""
-    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    nodes (in sessions of their own) running."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.stopping = False  # set once the nodes are being stopped, for whatever reason
+        self._previous: dict = {}
+
+    def install(self) -> "StopSignals":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.signum is None and not self.stopping:
+            self.signum = signum
+        else:
+            os.write(2, f"\nbringup: {signal.Signals(signum).name}: already stopping the nodes "
+                        "(each gets a few seconds, then SIGKILL)\n".encode())
+
+    def restore(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -146,6 +151,16 @@ class Graph:
         if rest:
             time.sleep(grace)
             self._interrupt(rest, timeout)
+
+    def crashed(self) -> dict[str, str]:
+        """The processes that died of a signal other than SIGKILL (which stop() may send):
+        name -> the signal's name."""
+        out = {}
+        for name, p in self.procs.items():
+            code = p.returncode
+            if code is not None and code < 0 and -code != signal.SIGKILL:
+                out[name] = signal.Signals(-code).name
+        return out
 
     @staticmethod
     def _interrupt(procs: list[subprocess.Popen], timeout: float) -> None:
@@ -289,12 +304,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     graph = Graph(work)
     rclpy_mod = node = None
     code = 0
-    previous_handlers = _handle_stop_signals(_interrupt)
+    stop = StopSignals().install()
     try:
         graph.start(commands)
-        if not args.quiet:
+        if not args.quiet and stop.signum is None:
             rclpy_mod, node = _progress_listener(bar)
-        while True:
+        while stop.signum is None:
             if node is not None:
                 rclpy_mod.spin_once(node, timeout_sec=0.1)
             else:
@@ -314,19 +329,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                       f"{graph.tail(name)}", file=sys.stderr)
                 code = 1
                 break
-    except (KeyboardInterrupt, Interrupted) as exc:
-        signum = getattr(exc, "signum", signal.SIGINT)
-        print(f"\nbringup: interrupted ({signal.Signals(signum).name}), stopping the nodes",
-              file=sys.stderr)
-        code = 128 + signum
+        if stop.signum is not None:
+            print(f"\nbringup: interrupted ({signal.Signals(stop.signum).name}), stopping the "
+                  "nodes", file=sys.stderr)
+            code = 128 + stop.signum
     finally:
-        _handle_stop_signals(_already_stopping)
+        stop.stopping = True
         graph.stop(last=[n for n, ns in processes.items() if "recorder" in ns])
+        for name, sig in graph.crashed().items():
+            print(f"bringup: {name} died of {sig}; its log: {graph.logs[name]}",
+                  file=sys.stderr)
+            code = code or 1
         if node is not None:
             node.destroy_node()
             rclpy_mod.try_shutdown()
-        for sig, handler in previous_handlers.items():
-            signal.signal(sig, handler)
+        stop.restore()
     wall = time.monotonic() - t0
     if code == 0:
         bar.done = bar.total

@@ -14,10 +14,13 @@ import pytest
 from .conftest import REPO
 
 
-def bringup(*args, **kw):
+def bringup(*args, sigint_ignored: bool = False, **kw):
     env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", "ssrl_ros.cli.bringup", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    cmd = [sys.executable, "-m", "ssrl_ros.cli.bringup", *args]
+    if sigint_ignored:  # as a shell starts a background job; exec keeps the pid
+        cmd = ["sh", "-c", 'trap "" INT; exec "$@"', "sh", *cmd]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kw)
 
 
 def node_processes():
@@ -31,6 +34,7 @@ def test_bringup_runs_to_completion_and_summarises(tmp_path):
                 "--rewards-out", str(tmp_path / "r.npz"))
     out, err = p.communicate(timeout=180)
     assert p.returncode == 0, err
+    assert "died of" not in err, err
     assert "run complete: 400 trials (3x3, seed 2)" in out
     assert "post_change_last10" in out and "trials/s" in out
     assert "trials" in err  # the progress bar
@@ -79,19 +83,22 @@ def test_bringup_stops_everything_when_a_node_crashes():
     assert set(node_processes()) <= before
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_bringup_ctrl_c_and_sigterm_stop_cleanly(sig):
+@pytest.mark.parametrize("sig, quiet", [(signal.SIGINT, True), (signal.SIGTERM, False)],
+                         ids=["SIGINT", "SIGTERM-with-progress-bar"])
+def test_bringup_ctrl_c_and_sigterm_stop_cleanly(sig, quiet):
     """Started as a shell starts a background job (SIGINT ignored), bringup still stops on
-    SIGINT; on SIGTERM too, and either way no node is left running."""
+    SIGINT; on SIGTERM too (here with its progress listener, an rclpy node), and either way
+    every node exits by itself and none is left running."""
     before = set(node_processes())
-    p = bringup("--kind", "6x6", "--trials", "200000", "--quiet",
-                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    p = bringup("--kind", "6x6", "--trials", "200000", *(["--quiet"] if quiet else []),
+                sigint_ignored=True)
     try:
         time.sleep(6)
         assert p.poll() is None
         p.send_signal(sig)
         out, err = p.communicate(timeout=60)
         assert p.returncode == 128 + sig and f"interrupted ({sig.name})" in err, err
+        assert "died of" not in err, err  # no node crashed on the way out
         time.sleep(0.5)
         assert set(node_processes()) <= before
     finally:  # a failure here must not leave a 200 000-trial graph running into other tests
