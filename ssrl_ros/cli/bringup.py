@@ -27,13 +27,14 @@ from typing import Sequence
 
 import numpy as np
 
+from ..signals import StopSignalHandler
 from . import OneLineParser
 from .progress import ProgressBar
 
 NODES = ("target_publisher", "learner", "reward")
 
 
-class StopSignals:
+class StopSignals(StopSignalHandler):
     """SIGINT and SIGTERM both stop the graph. The handler only records the first signal (the
     main loop looks every 0.1 s), so no exception lands half-way through starting or stopping a
     node process; later signals are reported. Set explicitly: a shell starts background jobs
@@ -41,25 +42,16 @@ class StopSignals:
     nodes (in sessions of their own) running."""
 
     def __init__(self) -> None:
+        super().__init__()
         self.signum: int | None = None
         self.stopping = False  # set once the nodes are being stopped, for whatever reason
-        self._previous: dict = {}
 
-    def install(self) -> "StopSignals":
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
+    def handle(self, signum: int) -> None:
         if self.signum is None and not self.stopping:
             self.signum = signum
         else:
-            os.write(2, f"\nbringup: {signal.Signals(signum).name}: already stopping the nodes "
-                        "(each gets a few seconds, then SIGKILL)\n".encode())
-
-    def restore(self) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
+            self.report(f"\nbringup: {signal.Signals(signum).name}: already stopping the nodes "
+                        "(each gets a few seconds, then SIGKILL)")
 
 
 def build_parser() -> argparse.ArgumentParser:

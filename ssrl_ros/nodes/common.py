@@ -32,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 from ..io import cdr
+from ..signals import StopSignalHandler
 
 TOPIC_TARGET = "target"
 TOPIC_TARGET_JOINTS = "target_joints"
@@ -326,7 +327,7 @@ def _enable_faulthandler() -> None:
         pass
 
 
-class ShutdownSignals:
+class ShutdownSignals(StopSignalHandler):
     """SIGINT and SIGTERM for a process whose nodes must shut down in one piece.
 
     rclpy's signal thread, on SIGINT or SIGTERM, triggers every executor's SIGINT guard
@@ -344,25 +345,17 @@ class ShutdownSignals:
     that the shutdown finishes what it writes (SIGKILL stops it at once)."""
 
     def __init__(self) -> None:
+        super().__init__()
         self.rclpy_handles_sigterm = False
         self.stopping = False
         self._reported = False
-        self._previous: dict = {}
 
-    def install(self) -> "ShutdownSignals":
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._previous[sig] = signal.signal(sig, self._handle)
-            except ValueError:  # not the main thread: signals are not ours to handle there
-                pass
-        return self
-
-    def _handle(self, signum, frame) -> None:
+    def handle(self, signum: int) -> None:
         if self.stopping:
             if not self._reported:
                 self._reported = True
-                os.write(2, f"{signal.Signals(signum).name} while shutting down: finishing "
-                            "first (SIGKILL stops at once)\n".encode())
+                self.report(f"{signal.Signals(signum).name} while shutting down: finishing "
+                            "first (SIGKILL stops at once)")
             return
         self.stopping = True  # the first signal starts the shutdown; later ones are reported
         if signum == signal.SIGINT:
@@ -377,11 +370,6 @@ class ShutdownSignals:
 
         self.stopping = True
         uninstall_signal_handlers()
-
-    def restore(self) -> None:
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
-        self._previous = {}
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
