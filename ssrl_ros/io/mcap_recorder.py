@@ -1,4 +1,5 @@
-"""A rosbag2-style MCAP writer: the `mcap` library's Writer, by composition.
+"""A rosbag2-style MCAP writer, by composition over `ChunkedWriter` (the `mcap` library's
+records, with a fast path for messages; the file is the one the library's Writer would write).
 
 Profile `ros2`; one `ros2msg` schema per type with the full definition text; `cdr` channels
 with `offered_qos_profiles` (rosbag2 QoS YAML) and `topic_type_hash` metadata; chunked, zstd
@@ -14,10 +15,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mcap.writer import CompressionType, Writer
-
 from .. import __version__
 from ..errors import OutputExistsError
+from .mcap_writer import ChunkedWriter
 from .msgdefs import full_definition
 
 PROFILE = "ros2"
@@ -52,7 +52,7 @@ class McapRecorder:
         self.path = Path(path)
         self._chunk_size = chunk_size
         self._file = None
-        self._writer: Writer | None = None
+        self._writer: ChunkedWriter | None = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
@@ -65,8 +65,7 @@ class McapRecorder:
         except FileExistsError:
             raise OutputExistsError(f"{self.path} exists; recordings are never overwritten") \
                 from None
-        self._writer = Writer(self._file, chunk_size=self._chunk_size,
-                              compression=CompressionType.ZSTD)
+        self._writer = ChunkedWriter(self._file, chunk_size=self._chunk_size)
         self._writer.start(profile=PROFILE, library=f"ssrl_ros {__version__} recorder")
         return self
 

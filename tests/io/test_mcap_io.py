@@ -1,13 +1,18 @@
-"""MCAP writing and reading without ROS: schema text, round trips, truncation, bad files."""
+"""MCAP writing and reading without ROS: schema text, round trips, truncation, bad files,
+and the chunked writer against the mcap library's own Writer."""
 
+import io
+import random
 import warnings
 
 import pytest
 import yaml
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 
 from ssrl_ros.errors import DataFileError, OutputExistsError
 from ssrl_ros.io.mcap_recorder import McapRecorder, qos_yaml
+from ssrl_ros.io.mcap_writer import ChunkedWriter
 from ssrl_ros.io.msgdefs import SEPARATOR, full_definition
 from ssrl_ros.io.recording import TruncatedRecording, read_messages
 
@@ -97,3 +102,39 @@ def test_not_mcap_is_one_clear_error(tmp_path):
         list(read_messages(bad))
     with pytest.raises(DataFileError, match="no such file"):
         list(read_messages(tmp_path / "missing.mcap"))
+
+
+def _write_sequence(writer, seed: int, messages: int) -> None:
+    """Schemas and channels registered along the way (one never used), messages of random
+    sizes on random channels with log times out of order, flushes now and then."""
+    rnd = random.Random(seed)
+    writer.start("ros2", "test")
+    s1 = writer.register_schema("a/msg/A", "ros2msg", b"int32 x")
+    channels = [writer.register_channel("/a", "cdr", s1, {"offered_qos_profiles": "- q: 1\n",
+                                                          "topic_type_hash": "RIHS01_x"})]
+    s2 = writer.register_schema("b/msg/B", "ros2msg", b"float64[] y\n" * 40)
+    writer.register_channel("/unused", "cdr", s2)
+    for i in range(messages):
+        if i in (7, messages // 2):
+            channels.append(writer.register_channel(f"/c{i}", "cdr", rnd.choice((s1, s2)),
+                                                    {"k": str(i)}))
+        writer.add_message(rnd.choice(channels), log_time=10_000 + 7 * i - rnd.randrange(50),
+                           data=rnd.randbytes(rnd.randrange(0, 300)), publish_time=i,
+                           sequence=i)
+        if rnd.random() < 0.01:
+            writer.flush()
+    writer.finish()
+
+
+@pytest.mark.parametrize("chunk_size", [1, 2000, 64 * 1024, 10 ** 8])
+@pytest.mark.parametrize("seed,messages", [(0, 0), (1, 1), (2, 3000), (3, 3000)])
+def test_chunked_writer_writes_the_librarys_file_byte_for_byte(seed, messages, chunk_size):
+    ours, theirs = io.BytesIO(), io.BytesIO()
+    _write_sequence(ChunkedWriter(ours, chunk_size=chunk_size), seed, messages)
+    _write_sequence(Writer(theirs, chunk_size=chunk_size, compression=CompressionType.ZSTD),
+                    seed, messages)
+    assert ours.getvalue() == theirs.getvalue()
+    ours.seek(0)
+    summary = make_reader(ours).get_summary()
+    assert summary.statistics.message_count == messages
+    assert len(summary.channels) == 2 + len({7, messages // 2} & set(range(messages)))
