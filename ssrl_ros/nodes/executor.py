@@ -16,6 +16,14 @@ callback groups are irrelevant with one thread; `shutdown` from the spinning thr
 For a sink such as the recorder, `batch_period_s` > 0 waits at most once per period and then
 takes every message that has arrived (each wake-up costs about as much as a message): it trades
 that much latency for fewer wake-ups, with every message still taken in order.
+
+Services and waitables (a node's six parameter services, the QoS event handlers of its
+/parameter_events publisher) are in the wait set only once per `cold_period_s` (20 ms; 0: at
+every wait), and no wait without them lasts longer than until they are due. Every wait set has
+to be filled again before each wait (rcl empties what was not ready), one Python call per
+entity, and these were most of the entities: a composed process spent a third of its time
+refilling the wait set (docs/benchmarks.md). A parameter request is answered within that
+period; nothing is lost, since a request waits in its queue until it is taken.
 """
 
 from __future__ import annotations
@@ -34,12 +42,16 @@ from rclpy.waitable import NumberOfEntities
 class LeanExecutor(Executor):
     """Single-threaded executor with a persistent wait set (see the module docstring)."""
 
-    def __init__(self, *, context=None, batch_period_s: float = 0.0) -> None:
+    def __init__(self, *, context=None, batch_period_s: float = 0.0,
+                 cold_period_s: float = 0.02) -> None:
         super().__init__(context=context)
         self._handles: ExitStack | None = None
         self._wait_set = None
         self._waitables: list = []
         self._adds: list = []
+        self._cold_adds: list = []
+        self._cold_period = float(cold_period_s)
+        self._cold_due = 0.0
         self._by_pointer: dict = {}
         self._own_pointers: set = set()
         self._batch_period = float(batch_period_s)
@@ -57,7 +69,7 @@ class LeanExecutor(Executor):
         # before the context and entity handles it refers to are released: freed afterwards
         # it can touch a finalized context
         ws, self._wait_set = self._wait_set, None
-        self._adds, self._by_pointer = [], {}
+        self._adds, self._cold_adds, self._by_pointer = [], [], {}
         if ws is not None:
             ws.destroy_when_not_in_use()
 
@@ -110,8 +122,11 @@ class LeanExecutor(Executor):
         ws_type = type(self._wait_set)
         self._adds = [(add, [e.handle for e in group]) for add, group in (
             (ws_type.add_subscription, subs), (ws_type.add_client, clients),
-            (ws_type.add_service, services), (ws_type.add_timer, timers),
+            (ws_type.add_timer, timers),
             (ws_type.add_guard_condition, guards + own_guards)) if group]
+        self._cold_adds = [(ws_type.add_service, [e.handle for e in services])] if services \
+            else []
+        self._cold_due = 0.0  # the first wait after a build includes them
         self._by_pointer = {kind: {e.handle.pointer: e for e in group} for kind, group in (
             ("timer", timers), ("subscription", subs), ("guard_condition", guards),
             ("client", clients), ("service", services)) if group}
@@ -131,13 +146,26 @@ class LeanExecutor(Executor):
         for add, handles in self._adds:
             for h in handles:
                 add(ws, h)
-        for w in waitables:
-            w.add_to_wait_set(ws)
+        now = time.monotonic()
+        cold = now >= self._cold_due or self._cold_period <= 0
+        if cold:  # services and waitables: see the module docstring
+            for add, handles in self._cold_adds:
+                for h in handles:
+                    add(ws, h)
+            for w in waitables:
+                w.add_to_wait_set(ws)
+            self._cold_due = now + self._cold_period
+        else:
+            waitables = ()
         if self._batch_period > 0 and timeout_sec != 0:  # a poll does not wait
-            rest = self._last_wake + self._batch_period - time.monotonic()
+            rest = self._last_wake + self._batch_period - now
             if rest > 0:
                 time.sleep(rest)  # let messages gather: one wake-up takes them all
-        ws.wait(-1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9))
+        timeout = -1.0 if timeout_sec is None or timeout_sec < 0 else float(timeout_sec)
+        if not cold and (self._cold_adds or self._waitables):
+            cap = max(0.0, self._cold_due - time.monotonic())
+            timeout = cap if timeout < 0 else min(timeout, cap)
+        ws.wait(-1 if timeout < 0 else int(timeout * 1e9))
         self._last_wake = time.monotonic()
         if self._is_shutdown:
             return
@@ -160,6 +188,8 @@ class LeanExecutor(Executor):
         if live is not None:
             ready_waitables = [w for w in ready_waitables if id(w) in live]
         for kind in by_pointer:
+            if kind == "service" and not cold:
+                continue
             ready = ws.get_ready_entities(kind) if kind != "guard_condition" else guards_ready
             if not ready:
                 continue

@@ -149,3 +149,49 @@ def test_an_interrupted_build_leaves_no_wait_set_behind(ctx):
     assert spin_until(ex, lambda: got == [7])
     ex.shutdown()
     node.destroy_node()
+
+
+def test_services_are_answered_while_the_executor_waits_without_a_timeout(ctx):
+    """Services join the wait set only once per cold period: a parameter request to a node
+    whose executor waits with no timeout and nothing else to do is still answered, and such
+    a wait returns when the services are due."""
+    node = rclpy.create_node("lean_cold", context=ctx)
+    node.declare_parameter("answer", 42)
+    ex = LeanExecutor(context=ctx, cold_period_s=0.05)
+    ex.add_node(node)
+    for _ in range(3):  # built (add_node asks for a rebuild), then a wait with the services
+        ex.spin_once(timeout_sec=0.0)
+    returned = threading.Event()
+    idle = threading.Thread(target=lambda: (ex.spin_once(), returned.set()), daemon=True)
+    idle.start()
+    assert returned.wait(2.0), "a wait without the services outlasted their period"
+    idle.join()
+
+    caller = rclpy.create_node("lean_caller", context=ctx)
+    cex = SingleThreadedExecutor(context=ctx)
+    cex.add_node(caller)
+    cli = caller.create_client(GetParameters, "/lean_cold/get_parameters")
+    stop = threading.Event()
+
+    def serve():
+        while not stop.is_set():
+            ex.spin_once()  # no timeout: returns when the services are due at the latest
+
+    server = threading.Thread(target=serve, daemon=True)
+    server.start()
+    try:
+        assert spin_until(cex, cli.service_is_ready)
+        answers = []
+        for _ in range(5):
+            future = cli.call_async(GetParameters.Request(names=["answer"]))
+            assert spin_until(cex, future.done, timeout=5.0)
+            answers.append(future.result().values[0].integer_value)
+        assert answers == [42] * 5
+    finally:
+        stop.set()
+        server.join(5.0)
+    assert not server.is_alive()
+    cex.shutdown()
+    ex.shutdown()
+    caller.destroy_node()
+    node.destroy_node()
