@@ -237,7 +237,8 @@ def main() -> int:
     row("the nodes' callbacks per trial, one process, no DDS (tp / learner / reward)",
         f"{tp_us:.1f} / {learner_us:.1f} / {reward_us:.1f} us")
 
-    g_trials, pairs = (3000, 1) if q else (20000, 3)
+    # 5 pairs: one pair's recording cost spreads by about +-6 points with the machine's spell
+    g_trials, pairs = (3000, 1) if q else (20000, 5)
     rtt_lean = pingpong(3 if q else 5, "lean")
     row("DDS ping-pong, two rclpy processes (LeanExecutor)", f"{rtt_lean:.0f} round trips/s")
     skel_typed = skeleton(3 if q else 5, "typed")
@@ -247,7 +248,7 @@ def main() -> int:
     # plain and recorded runs alternate, so a slow spell of the machine hits both alike
     # and each plain run follows a ping-pong of its own: the ratio is taken pair by pair, since
     # one ping-pong alone varied by up to 1.5x between runs of the benchmark
-    plain, rec, rec_own, sizes, composed, rtts = [], [], [], [], [], []
+    plain, rec, rec_own, sizes, composed, composed_rec, rtts = [], [], [], [], [], [], []
     for i in range(pairs):
         rtts.append(pingpong(3 if q else 5))
         plain.append(bringup("6x6", g_trials))
@@ -258,6 +259,8 @@ def main() -> int:
             sizes.append(rec_path.stat().st_size)
             rec_path.unlink()
             rec_own.append(bringup("6x6", g_trials, rec_path, recorder_in="own"))
+            rec_path.unlink()
+            composed_rec.append(bringup("6x6", g_trials, rec_path, compose=True))
         finally:
             rec_path.unlink(missing_ok=True)
     p_med, r_med = statistics.median(plain), statistics.median(rec)
@@ -290,6 +293,9 @@ def main() -> int:
     row(f"bringup 6x6 --compose (all nodes in one process), median of {pairs}",
         f"{c_med:.0f} trials/s{spread}")
     row("  --compose / three processes", f"{c_med / p_med:.1f}x")
+    costs_c = [100 * (1 - r / c) for c, r in zip(composed, composed_rec)]
+    row("  recording cost with --compose (median of the pairs)",
+        f"{statistics.median(costs_c):.0f} % ({statistics.median(composed_rec):.0f} trials/s)")
 
     print("scaling (6x6, 8 rules):")
     for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],
