@@ -252,15 +252,15 @@ def main() -> int:
     for i in range(pairs):
         rtts.append(pingpong(3 if q else 5))
         plain.append(bringup("6x6", g_trials))
-        composed.append(bringup("6x6", g_trials, compose=True))
         rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}_{i}.mcap")
         try:
             rec.append(bringup("6x6", g_trials, rec_path))
             sizes.append(rec_path.stat().st_size)
             rec_path.unlink()
-            rec_own.append(bringup("6x6", g_trials, rec_path, recorder_in="own"))
-            rec_path.unlink()
+            composed.append(bringup("6x6", g_trials, compose=True))
             composed_rec.append(bringup("6x6", g_trials, rec_path, compose=True))
+            rec_path.unlink()
+            rec_own.append(bringup("6x6", g_trials, rec_path, recorder_in="own"))
         finally:
             rec_path.unlink(missing_ok=True)
     p_med, r_med = statistics.median(plain), statistics.median(rec)

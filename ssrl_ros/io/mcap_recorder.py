@@ -117,8 +117,10 @@ class McapRecorder:
         return cid
 
     def write(self, channel: int, data: bytes, log_time: int, publish_time: int) -> None:
+        # MCAP's sequence is 32 bits: it wraps after 2^32 messages of a channel
         self._writer.add_message(channel, log_time=log_time, data=data,
-                                 publish_time=publish_time, sequence=self._seq[channel])
+                                 publish_time=publish_time,
+                                 sequence=self._seq[channel] & 0xFFFFFFFF)
         self._seq[channel] += 1
         self.messages += 1
 

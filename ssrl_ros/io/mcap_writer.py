@@ -37,12 +37,19 @@ class ChunkedWriter:
         w = ChunkedWriter(stream); w.start("ros2", "me")
         ch = w.register_channel("t", "cdr", w.register_schema("T", "ros2msg", text))
         w.add_message(ch, log_time, data, publish_time, sequence); w.finish()
+
+    Offsets count from where the stream was at construction (as the library's use of tell()).
+    After an exception from a write (OSError, or struct.error for a field out of its range)
+    the writer is not usable any more: drop it (McapRecorder.abort does).
     """
 
     def __init__(self, stream: BinaryIO, chunk_size: int = 1024 * 1024) -> None:
         self._stream = stream
         self._chunk_size = chunk_size
-        self._offset = 0  # bytes written to the stream
+        try:
+            self._offset = stream.tell()  # where the next byte goes
+        except (AttributeError, OSError):  # not seekable: the file starts here
+            self._offset = 0
         self._records = RecordBuilder()
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
@@ -87,13 +94,16 @@ class ChunkedWriter:
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
+        if type(data) is not bytes:  # len() of another buffer may count items, not bytes
+            data = bytes(data)
+        head = _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, sequence,
+                             log_time, publish_time)  # first: a field out of range adds nothing
         chunk = self._chunk
         index = self._index.get(channel_id)
         if index is None:
             index = self._index[channel_id] = []
         index += (log_time, len(chunk))
-        chunk += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id,
-                               sequence, log_time, publish_time)
+        chunk += head
         chunk += data
         if len(chunk) > self._chunk_size:
             self._close_chunk()

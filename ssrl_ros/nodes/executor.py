@@ -17,13 +17,15 @@ For a sink such as the recorder, `batch_period_s` > 0 waits at most once per per
 takes every message that has arrived (each wake-up costs about as much as a message): it trades
 that much latency for fewer wake-ups, with every message still taken in order.
 
-Services and waitables (a node's six parameter services, the QoS event handlers of its
-/parameter_events publisher) are in the wait set only once per `cold_period_s` (20 ms; 0: at
-every wait), and no wait without them lasts longer than until they are due. Every wait set has
+Services and waitables (a node's parameter and type-description services, the QoS event
+handlers of its /parameter_events publisher) are in the wait set only once per `cold_period_s`
+(20 ms; 0: at every wait), and no wait without them lasts longer than until they are due (so a
+`spin_once` without a timeout may return having run nothing); a ready service then answers
+every request it has queued. Every wait set has
 to be filled again before each wait (rcl empties what was not ready), one Python call per
 entity, and these were most of the entities: a composed process spent a third of its time
-refilling the wait set (docs/benchmarks.md). A parameter request is answered within that
-period; nothing is lost, since a request waits in its queue until it is taken.
+refilling the wait set (docs/benchmarks.md). A parameter request waits at most about that
+period for its answer, in the service's queue.
 """
 
 from __future__ import annotations
@@ -134,8 +136,9 @@ class LeanExecutor(Executor):
 
     # -- spinning -----------------------------------------------------------------------------
     def spin_once(self, timeout_sec: Optional[float] = None) -> None:
-        """Wait up to timeout_sec (None: forever) and run every callback that is ready, in the
-        order timers, subscriptions, guard conditions, clients, services, waitables."""
+        """Wait up to timeout_sec (None: until something is ready, or the services and waitables
+        are due, see the module docstring) and run every callback that is ready, in the order
+        timers, subscriptions, guard conditions, clients, services, waitables."""
         if self._is_shutdown:
             return
         if self._wait_set is None or self._stale:
@@ -233,9 +236,11 @@ class LeanExecutor(Executor):
                     return  # the request was cancelled
                 future._set_executor(self)
                 future.set_result(response)
-        else:  # service
-            request, header = entity.handle.service_take_request(entity.srv_type.Request)
-            if header is not None:
+        else:  # service: every queued request (it is in the wait set once per cold period)
+            for _ in range(_BATCH_TAKES):
+                request, header = entity.handle.service_take_request(entity.srv_type.Request)
+                if header is None:
+                    break
                 entity.send_response(entity.callback(request, entity.srv_type.Response()),
                                      header)
 
@@ -264,7 +269,7 @@ class LeanExecutor(Executor):
         return super().shutdown(timeout_sec)
 
 
-_BATCH_TAKES = 1000  # per subscription and wake-up when batching
+_BATCH_TAKES = 1000  # per subscription and wake-up when batching, per service and cold wake-up
 
 
 def _run(callback, *args) -> None:

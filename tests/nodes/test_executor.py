@@ -152,21 +152,14 @@ def test_an_interrupted_build_leaves_no_wait_set_behind(ctx):
 
 
 def test_services_are_answered_while_the_executor_waits_without_a_timeout(ctx):
-    """Services join the wait set only once per cold period: a parameter request to a node
-    whose executor waits with no timeout and nothing else to do is still answered, and such
-    a wait returns when the services are due."""
+    """Services join the wait set only once per cold period: parameter requests to a node
+    whose executor waits with no timeout and has nothing else to do are still answered (a
+    wait without the services ends when they are due), a burst of them as well as one at a
+    time."""
     node = rclpy.create_node("lean_cold", context=ctx)
     node.declare_parameter("answer", 42)
     ex = LeanExecutor(context=ctx, cold_period_s=0.05)
     ex.add_node(node)
-    for _ in range(3):  # built (add_node asks for a rebuild), then a wait with the services
-        ex.spin_once(timeout_sec=0.0)
-    returned = threading.Event()
-    idle = threading.Thread(target=lambda: (ex.spin_once(), returned.set()), daemon=True)
-    idle.start()
-    assert returned.wait(2.0), "a wait without the services outlasted their period"
-    idle.join()
-
     caller = rclpy.create_node("lean_caller", context=ctx)
     cex = SingleThreadedExecutor(context=ctx)
     cex.add_node(caller)
@@ -175,20 +168,25 @@ def test_services_are_answered_while_the_executor_waits_without_a_timeout(ctx):
 
     def serve():
         while not stop.is_set():
-            ex.spin_once()  # no timeout: returns when the services are due at the latest
+            ex.spin_once()  # no timeout
 
     server = threading.Thread(target=serve, daemon=True)
     server.start()
     try:
         assert spin_until(cex, cli.service_is_ready)
         answers = []
-        for _ in range(5):
+        for _ in range(5):  # one at a time: each needs a wait with the services in it
             future = cli.call_async(GetParameters.Request(names=["answer"]))
             assert spin_until(cex, future.done, timeout=5.0)
             answers.append(future.result().values[0].integer_value)
-        assert answers == [42] * 5
+        # (8: a client keeps its last 10 responses, services QoS)
+        burst = [cli.call_async(GetParameters.Request(names=["answer"])) for _ in range(8)]
+        assert spin_until(cex, lambda: all(f.done() for f in burst), timeout=5.0)
+        answers += [f.result().values[0].integer_value for f in burst]
+        assert answers == [42] * 13
     finally:
         stop.set()
+        ex.wake()  # a wait with the services in it has no end otherwise
         server.join(5.0)
     assert not server.is_alive()
     cex.shutdown()
