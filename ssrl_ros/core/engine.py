@@ -11,14 +11,12 @@ release the GIL).
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
 import threading
 import types
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -26,7 +24,7 @@ import numpy as np
 from ..errors import ParameterError
 from .datasets import (Dataset, PhaseLayout, PoseSample, dataset_from_poses, draw_poses,
                        generate_dataset, get_kind, get_layout)
-from .jit import kernel
+from .jit import kernel, sources_digest
 from .network import Parameters, init_parameters, lane_kernels, layer_sizes, rule_lanes
 from .robot import puma560
 from .rules import HyperParameters, RULE_NAMES, expected_reward_next, parse_rule
@@ -35,17 +33,8 @@ from .task import from_unit, reward_eq12, to_unit
 
 
 def _run_trials_source_digest() -> str:
-    """A digest of the sources of the kernels that `_run_trials` calls from other files and of
-    the compile flags (jit.py): numba checks only the cached function's own file, so a change
-    there must change the cache entry's name (see trial_loop)."""
-    here = Path(__file__).parent
-    digest = hashlib.sha256()
-    for name in ("network.py", "rules.py", "task.py", "jit.py"):
-        try:
-            digest.update((here / name).read_bytes())
-        except OSError:  # installed without sources: numba cannot cache then anyway
-            digest.update(name.encode())
-    return digest.hexdigest()[:12]
+    """The sources of the kernels `_run_trials` calls from other files (see trial_loop)."""
+    return sources_digest("network.py", "rules.py", "task.py")
 
 
 # Placeholders: trial_loop binds a lane count and its kernels to these names in the globals it

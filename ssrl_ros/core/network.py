@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataFileError, ParameterError
-from .jit import kernel
+from .jit import kernel, sources_digest
 from .rules import (HyperParameters, Rule, logistic, parse_rule, sigma_delta, sigma_next,
                     weight_delta, expected_reward_next)
 from .seeding import generator, run_seeds
@@ -32,9 +32,11 @@ def _compile_lane_kernels(n_lanes: int):
     The last axis of every state array is the lane b: V (I, H, B), W and S (K, J, B), scratch
     u (H, B), y (K, B, = y~), eps (K, J, B), o (J, B), e (J, B), delta (H, B). Each lane does
     exactly what a single network would, the same operations in the same order, so lane b of
-    the batch engine equals the learner node's network bit for bit."""
+    the batch engine equals the learner node's network bit for bit.
 
-    @kernel
+    Their names carry the lane count and a digest of the callees' sources (rules.py): numba's
+    disk cache checks only this file, and would otherwise load kernels built on old rules."""
+
     def forward(x, V, W, S, z, lam, u, y, eps, o):
         """One stochastic pass. Hidden: u_h = (1/I) sum_i x~_i V_ih, y_h = f(u_h); output: the
         noise eps_kj = sigma_kj z_kj (eq. 1, mu = 0), net_j = (1/K) sum_k y~_k (w_kj + eps_kj)
@@ -73,7 +75,6 @@ def _compile_lane_kernels(n_lanes: int):
             for b in range(n_lanes):
                 o[j, b] = logistic(o[j, b] / n_k, lam)
 
-    @kernel
     def update(x, V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma, basis,
                sigma_input, weight_input, e, delta):
         """One trial's learning; lane b has the advantage a[b] = r - r_hat and its own rule
@@ -126,7 +127,10 @@ def _compile_lane_kernels(n_lanes: int):
                     W[k, j, b] += eta_w * d_w
                     S[k, j, b] = sigma_next(S[k, j, b], eta_sigma, a[b], d_sigma)
 
-    return forward, update
+    tag = sources_digest("rules.py")
+    for fn in (forward, update):
+        fn.__qualname__ = f"{fn.__name__}_{n_lanes}_lanes_{tag}"
+    return kernel(forward), kernel(update)
 
 
 @functools.lru_cache(maxsize=None)

@@ -221,10 +221,28 @@ def test_a_second_process_takes_the_trial_loop_from_the_disk_cache():
     """The compiled trial loop is reused across processes: compiling it again costs every
     experiment and learner start ~1 s and adds a file to the cache each time."""
     code = ("from ssrl_ros.core.engine import prepare_run, simulate_many\n"
-            "simulate_many(prepare_run('3x3', 20, 0, 0), ['SSin', 'RSnn'])\n")
+            "from ssrl_ros.core.network import Network\n"
+            "simulate_many(prepare_run('3x3', 20, 0, 0), ['SSin', 'RSnn'])\n"
+            "net = Network(3, 3); net.act([0.5] * 3); net.learn(0.5)\n")  # the learner's
     env = dict(os.environ, NUMBA_DEBUG_CACHE="1", PYTHONPATH=str(ROOT))
     logs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                            text=True, check=True, timeout=300).stdout for _ in range(2)]
-    second = [line for line in logs[1].splitlines() if "run_trials_2_lanes" in line]
-    assert any(line.startswith("[cache] data loaded") for line in second), logs[1]
-    assert not any("saved" in line for line in second), logs[1]
+    for name in ("run_trials_2_lanes", "forward_1_lanes", "update_1_lanes"):
+        second = [line for line in logs[1].splitlines() if name in line]
+        assert any(line.startswith("[cache] data loaded") for line in second), (name, logs[1])
+        assert not any("saved" in line for line in second), (name, logs[1])
+
+
+def test_the_lane_kernels_cache_entries_are_named_after_the_sources_they_call():
+    """numba's disk cache checks only a kernel's own file: forward and update (network.py)
+    built on an older rules.py or jit.py must not be loaded, so their names carry a digest
+    of those files, as the trial loop's carries one of its callees'."""
+    from ssrl_ros.core.jit import sources_digest
+    from ssrl_ros.core.network import lane_kernels
+
+    forward, update = lane_kernels(3)
+    tag = sources_digest("rules.py")
+    for fn, name in ((forward, "forward"), (update, "update")):
+        fn = getattr(fn, "py_func", fn)
+        assert fn.__qualname__ == f"{name}_3_lanes_{tag}"
+    assert sources_digest("rules.py") != sources_digest("task.py")
