@@ -281,10 +281,14 @@ def main() -> int:
     spread = f" ({min(rec):.0f}-{max(rec):.0f})" if pairs > 1 else ""
     row(f"bringup 6x6 recorded (recorder in the reward process), median of {pairs}",
         f"{r_med:.0f} trials/s{spread}")
-    costs = [100 * (1 - r / p) for p, r in zip(plain, rec)]
+    def costs_of(base: list[float], recorded: list[float]) -> list[float]:
+        """Pair by pair, the share of throughput that recording cost, in %."""
+        return [100 * (1 - r / b) for b, r in zip(base, recorded)]
+
+    costs = costs_of(plain, rec)
     row("  recording cost (median of the pairs)", f"{statistics.median(costs):.0f} %",
         "<= 10 %")
-    costs_own = [100 * (1 - r / p) for p, r in zip(plain, rec_own)]
+    costs_own = costs_of(plain, rec_own)
     row("  recording cost, recorder in a process of its own",
         f"{statistics.median(costs_own):.0f} %")
     row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
@@ -293,7 +297,7 @@ def main() -> int:
     row(f"bringup 6x6 --compose (all nodes in one process), median of {pairs}",
         f"{c_med:.0f} trials/s{spread}")
     row("  --compose / three processes", f"{c_med / p_med:.1f}x")
-    costs_c = [100 * (1 - r / c) for c, r in zip(composed, composed_rec)]
+    costs_c = costs_of(composed, composed_rec)
     row("  recording cost with --compose (median of the pairs)",
         f"{statistics.median(costs_c):.0f} % ({statistics.median(composed_rec):.0f} trials/s)")
 

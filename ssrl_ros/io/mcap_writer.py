@@ -21,8 +21,8 @@ from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, McapRecord,
                           Schema, Statistics, SummaryOffset)
+from mcap.writer import MCAP0_MAGIC
 
-MAGIC = b"\x89MCAP0\r\n"
 # opcode, record length, channel id, sequence, log time, publish time (then the data)
 _MESSAGE = struct.Struct("<BQHIQQ")
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8
@@ -69,7 +69,7 @@ class ChunkedWriter:
 
     # -- the file -----------------------------------------------------------------------------
     def start(self, profile: str = "", library: str = "") -> None:
-        self._write(MAGIC)
+        self._write(MCAP0_MAGIC)
         self._write(self._bytes(Header(profile, library)))
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -181,4 +181,4 @@ class ChunkedWriter:
         self._write(data)
         self._write(self._bytes(Footer(summary_start=summary_start,
                                        summary_offset_start=offset_start, summary_crc=crc)))
-        self._write(MAGIC)
+        self._write(MCAP0_MAGIC)

@@ -15,10 +15,9 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
+from mcap.writer import MCAP0_MAGIC
 
 from ..errors import DataFileError
-
-MAGIC = b"\x89MCAP0\r\n"
 
 
 class TruncatedRecording(UserWarning):
@@ -28,12 +27,12 @@ class TruncatedRecording(UserWarning):
 def _check(path: Path) -> None:
     try:
         with open(path, "rb") as f:
-            head = f.read(len(MAGIC))
+            head = f.read(len(MCAP0_MAGIC))
     except FileNotFoundError:
         raise DataFileError(f"{path}: no such file") from None
     except OSError as exc:
         raise DataFileError(f"{path}: cannot read ({exc.strerror})") from None
-    if head != MAGIC:
+    if head != MCAP0_MAGIC:
         raise DataFileError(f"{path}: not an MCAP file")
 
 

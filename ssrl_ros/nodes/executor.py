@@ -150,7 +150,7 @@ class LeanExecutor(Executor):
             for h in handles:
                 add(ws, h)
         now = time.monotonic()
-        cold = now >= self._cold_due or self._cold_period <= 0
+        cold = now >= self._cold_due  # always with a period of 0: now >= the last now
         if cold:  # services and waitables: see the module docstring
             for add, handles in self._cold_adds:
                 for h in handles:
