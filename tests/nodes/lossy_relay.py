@@ -14,6 +14,7 @@ import time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import uninstall_signal_handlers
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -78,10 +79,18 @@ def main() -> int:
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     try:
-        ex.spin()
-    except KeyboardInterrupt:
-        pass
-    print("relay", counts, flush=True)
+        try:
+            ex.spin()
+        except KeyboardInterrupt:
+            pass
+        print("relay", counts, flush=True)
+    finally:
+        # as the nodes' run_nodes: rclpy's signal thread joined before anything is destroyed
+        # (it triggers the executor's guard condition on a signal, a use-after-free otherwise)
+        uninstall_signal_handlers()
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
     return 0
 
 
