@@ -278,8 +278,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         overrides["recorder"]["output"] = os.path.abspath(record_path)
-        overrides["target_publisher"]["min_subscribers"] = "2"
-        overrides["target_publisher"]["wait_for_recorder"] = "true"
+        # the recorder says which topics it reads with readers of its own (in a node's process
+        # it shares that node's); the target publisher then waits for those too
+        overrides["target_publisher"].setdefault("wait_for_recorder", "true")
         if args.recorder_in == "own":
             processes["recorder"] = ["recorder"]
         else:

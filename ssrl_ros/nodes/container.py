@@ -5,9 +5,11 @@
 
 `-p name:=value` sets a parameter of every node in the process, `-p node:name:=value` one node's.
 The nodes share the process's DDS participant: what one of them publishes reaches the others
-in-process, and a message that several of them read crosses from another process once. That is
-why `bringup --record` runs the recorder in the reward node's process: recording then costs the
-graph a fraction of what a recorder process of its own costs (docs/benchmarks.md). The nodes
+in-process, and a message that several of them read crosses from another process once. A
+recorder is given the nodes named before it as peers, and reads what they read through their
+subscriptions (nodes/recorder.py). That is why `bringup --record` runs the recorder in the
+reward node's process: recording then costs the graph a fraction of what a recorder process of
+its own costs (docs/benchmarks.md). The nodes
 share one executor, which batches its wake-ups only if every node asks for it (so a composed
 recorder's `batch_period_s` has no effect). When a node is done (the target publisher's last
 trial), the others still spin for `common.DRAIN_S` before the process shuts down.
@@ -34,6 +36,22 @@ USAGE = f"usage: container NODE [NODE ...] [--ros-args ...]   (NODE: {', '.join(
 def node_factory(name: str) -> Callable[[], Node]:
     module, cls = NODES[name]
     return getattr(importlib.import_module(f"{__package__}.{module}"), cls)
+
+
+def node_factories(names: list[str]) -> list[Callable[[], Node]]:
+    """One factory per name, in order; the recorder's gets the nodes built before it as
+    peers."""
+    built: list[Node] = []
+
+    def factory(name: str) -> Callable[[], Node]:
+        cls = node_factory(name)
+
+        def build() -> Node:
+            node = cls(peers=tuple(built)) if name == "recorder" else cls()
+            built.append(node)
+            return node
+        return build
+    return [factory(n) for n in names]
 
 
 def node_names(argv: list[str]) -> list[str]:
@@ -64,7 +82,7 @@ def main(args: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"container: error: {exc}\n{USAGE}", file=sys.stderr)
         return 2
-    return run_nodes([node_factory(n) for n in names], argv)
+    return run_nodes(node_factories(names), argv)
 
 
 if __name__ == "__main__":

@@ -5,17 +5,31 @@ time. Chunks are closed and flushed every `flush_period_s`, so a killed recorder
 about that much; SIGINT/SIGTERM finish the file (summary, statistics, index). An existing file
 is never overwritten. A write error (e.g. a full disk) stops the recording with one error line
 and leaves what was written readable; the node keeps running so the run itself is unaffected.
+
+Composed with other nodes (`peers`, nodes/container.py), the recorder shares their protocol
+topics instead of reading them with readers of its own: a topic that a peer reads raw with the
+same type and QoS is recorded after that peer's callback (the same messages, taken once by the
+same participant), and a topic that a peer publishes is recorded as the peer publishes it, for
+as long as no publisher outside the peers appears (then a reader of its own takes over, and
+what both saw is written once). That saves a delivery and a wake-up per message. The topics it
+still reads with its own readers are in its /diagnostics status (`dds_topics`), for the target
+publisher's `wait_for_recorder`.
 """
 
 from __future__ import annotations
 
+import collections
 import importlib
 import os
 import time
+from typing import Callable, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from rclpy.subscription import Subscription
 
 from ..io.mcap_recorder import McapRecorder, qos_yaml
 from .common import QOS, declare, no_events, run_node, status_array
@@ -51,9 +65,67 @@ def qos_to_dict(q: QoSProfile) -> dict:
             "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
 
 
+Record = Callable[[bytes, dict], None]  # (CDR bytes, message info)
+
+
+class SubscriptionTap:
+    """Records every message a peer's raw subscription takes, after the peer's callback (on
+    the protocol's critical path) has run."""
+
+    group = "subscriptions"
+
+    def __init__(self, sub: Subscription, record: Record) -> None:
+        self.entity, self._inner = sub, sub.callback
+        inner = self._inner
+        wants_info = sub._callback_type is Subscription.CallbackType.WithMessageInfo
+
+        def tapped(data, info):
+            try:
+                if wants_info:
+                    inner(data, info)
+                else:
+                    inner(data)
+            finally:
+                record(data, info)
+
+        sub.callback = tapped  # rclpy's setter: the callback now receives the message info
+
+    def remove(self) -> None:
+        self.entity.callback = self._inner
+
+
+class PublisherTap:
+    """Records every message a peer's publisher publishes, once it is published (source and
+    receive time: just before the publish). During a handover to a reader, `recorded`
+    counts what it wrote, so that the reader skips those."""
+
+    group = "publishers"
+
+    def __init__(self, pub: Publisher, record: Record) -> None:
+        self.entity = pub
+        self.recorded: collections.Counter | None = None
+        inner = pub.publish
+
+        def publish(msg) -> None:
+            t = time.time_ns()
+            inner(msg)
+            data = msg if isinstance(msg, bytes) else serialize_message(msg)
+            if self.recorded is not None:
+                self.recorded[data] += 1
+            record(data, {"source_timestamp": t, "received_timestamp": t})
+
+        pub.publish = publish  # shadows the method on this one publisher
+
+    def remove(self) -> None:
+        self.entity.__dict__.pop("publish", None)
+
+
 class Recorder(Node):
-    def __init__(self) -> None:
-        super().__init__("recorder")
+    def __init__(self, peers: Sequence[Node] = (), **node_options) -> None:
+        """`peers`: nodes of this process whose protocol topics the recorder may share;
+        `node_options`: rclpy Node's keyword arguments (context, namespace, ...)."""
+        super().__init__("recorder", **node_options)
+        self.peers = tuple(peers)
         self.output = declare(self, "output", "", "The .mcap file to write (must not exist; "
                               "default runs/recording_<time>.mcap)", read_only=True)
         self.topics = declare(self, "topics", DEFAULT_TOPICS, "Topics to record",
@@ -70,8 +142,11 @@ class Recorder(Node):
         os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
         self.rec = McapRecorder(self.output).start()
         self.failed = False
+        self.closed = False
         self.channels: dict[str, int] = {}
-        self.subscriptions_by_topic: dict[str, object] = {}
+        self.subscriptions_by_topic: dict[str, Subscription] = {}  # readers of its own
+        self.tapped: dict[str, SubscriptionTap | PublisherTap] = {}
+        self.protocol_names = {self._resolve(t) for t in PROTOCOL_TOPICS}
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
                                               **no_events())
         self._last_status = 0.0
@@ -79,35 +154,108 @@ class Recorder(Node):
         self.create_timer(0.2, self._discover)
         self.create_timer(0.1, self._announce)
         self._discover()
-        self.get_logger().info(f"recording {', '.join(self.topics)} to {self.output}")
+        shared = f" ({', '.join(sorted(self.tapped))} shared with its peers)" \
+            if self.tapped else ""
+        self.get_logger().info(f"recording {', '.join(self.topics)} to {self.output}{shared}")
 
     def _resolve(self, topic: str) -> str:
         return self.resolve_topic_name(topic)
 
     def _discover(self) -> None:
-        """Subscribe to each wanted topic once its type is known from the graph."""
-        if len(self.subscriptions_by_topic) == len(self.topics):
+        """Record each wanted topic once its type is known from the graph: shared with a peer
+        where one fits, else with a reader of its own."""
+        self._check_taps()
+        if len(self.subscriptions_by_topic.keys() | self.tapped.keys()) == len(self.topics):
             return
         known = {self._resolve(t): [ty] for t, ty in KNOWN_TYPES.items()}
         known.update(dict(self.get_topic_names_and_types()))
         for topic in self.topics:
             name = self._resolve(topic)
-            if name in self.subscriptions_by_topic or name not in known:
+            if name in self.subscriptions_by_topic or name in self.tapped or name not in known:
                 continue
             type_name = known[name][0]
             cls = message_class(type_name)
-            qos = QOS if name not in ("/diagnostics", "/parameter_events") else QoSProfile(
-                depth=1000)
-            self.subscriptions_by_topic[name] = self.create_subscription(
-                cls, name, lambda data, info, n=name, t=type_name: self._on_message(n, t, data,
-                                                                                    info),
-                qos, raw=True, **no_events())
+            tap = self._peer_tap(name, cls, type_name) if name in self.protocol_names else None
+            if tap is not None:
+                self.tapped[name] = tap
+            else:
+                self._subscribe(name, cls, type_name)
+
+    def _subscribe(self, name: str, cls, type_name: str,
+                   skip: collections.Counter | None = None) -> None:
+        """A reader of its own; it skips the messages in `skip` (recorded by a tap)."""
+        qos = QOS if name not in ("/diagnostics", "/parameter_events") else QoSProfile(
+            depth=1000)
+
+        def on_message(data, info):
+            if skip and skip[data] > 0:
+                skip[data] -= 1
+                return
+            self._on_message(name, type_name, data, info)
+
+        self.subscriptions_by_topic[name] = self.create_subscription(
+            cls, name, on_message, qos, raw=True, **no_events())
+
+    def _peer_tap(self, name: str, cls, type_name: str) -> SubscriptionTap | PublisherTap | None:
+        """A peer's raw subscription of `name` with our type and QoS (it takes exactly what a
+        reader of ours would), else a peer's publisher of it."""
+        def record(data: bytes, info: dict) -> None:
+            self._on_message(name, type_name, data, info)
+
+        for node in self.peers:
+            for sub in node.subscriptions:
+                if (sub.topic_name == name and sub.raw and sub.msg_type is cls
+                        and sub.qos_profile == QOS):
+                    return SubscriptionTap(sub, record)
+        for node in self.peers:
+            for pub in node.publishers:
+                if pub.topic_name == name and pub.msg_type is cls and pub.qos_profile == QOS:
+                    return PublisherTap(pub, record)
+        return None
+
+    def _check_taps(self) -> None:
+        """A tap whose subscription or publisher its node destroyed is dropped (a reader of
+        its own follows). A publisher tap on a topic that has gained a publisher outside the
+        peers hands over to a reader of its own: it records until that reader has matched
+        every publisher, and the reader skips what the tap recorded."""
+        for name, tap in list(self.tapped.items()):
+            if not any(tap.entity in getattr(node, tap.group) for node in self.peers):
+                tap.remove()
+                del self.tapped[name]
+                continue
+            if not isinstance(tap, PublisherTap):
+                continue
+            publishers = self.count_publishers(name)
+            reader = self.subscriptions_by_topic.get(name)
+            if reader is None:
+                peers = sum(1 for node in self.peers for pub in node.publishers
+                            if pub.topic_name == name)
+                if publishers > peers:
+                    self.get_logger().warn(f"a publisher outside this process on {name}: "
+                                           "recording it with a reader of my own from now on")
+                    tap.recorded = collections.Counter()
+                    self._subscribe(name, tap.entity.msg_type, self._type_of(name),
+                                    skip=tap.recorded)
+            elif reader.get_publisher_count() >= publishers:
+                tap.remove()  # the reader has every publisher; it still skips what is queued
+                del self.tapped[name]
+
+    def _type_of(self, name: str) -> str:
+        return next(ty for t, ty in KNOWN_TYPES.items() if self._resolve(t) == name)
+
+    def dds_topics(self) -> list[str]:
+        """The topics it reads with readers of its own."""
+        return sorted(self.subscriptions_by_topic)
 
     def ready(self) -> bool:
         """Every protocol topic's subscription has matched a publisher: from now on nothing of
-        a trial is missed (the target publisher waits for this with wait_for_recorder)."""
-        for topic in PROTOCOL_TOPICS:
-            sub = self.subscriptions_by_topic.get(self._resolve(topic))
+        a trial is missed (the target publisher waits for this with wait_for_recorder). Only
+        the protocol topics it was asked to record count; a peer's publisher is matched."""
+        for name in self.protocol_names & {self._resolve(t) for t in self.topics}:
+            tap = self.tapped.get(name)
+            if isinstance(tap, PublisherTap):
+                continue
+            sub = tap.entity if tap is not None else self.subscriptions_by_topic.get(name)
             if sub is None or sub.get_publisher_count() == 0:
                 return False
         return True
@@ -121,7 +269,9 @@ class Recorder(Node):
         self._last_status = now
         self.pub_diag.publish(status_array(self, "recorder", "ready" if ready else "matching",
                                            {"ready": str(ready).lower(),
-                                            "messages": self.rec.messages}))
+                                            "messages": self.rec.messages,
+                                            "dds_topics": ",".join(self.dds_topics()),
+                                            "shared_topics": ",".join(sorted(self.tapped))}))
 
     def _channel(self, topic: str, type_name: str) -> int:
         cid = self.channels.get(topic)
@@ -134,7 +284,7 @@ class Recorder(Node):
         return cid
 
     def _on_message(self, topic: str, type_name: str, data: bytes, info) -> None:
-        if self.failed:
+        if self.failed or self.closed:
             return
         try:
             self.rec.write(self._channel(topic, type_name), data,
@@ -159,8 +309,12 @@ class Recorder(Node):
                                 "the error are readable")
 
     def close(self) -> None:
-        if self.failed:
+        for tap in self.tapped.values():  # the peers' subscriptions and publishers as they were
+            tap.remove()
+        self.tapped = {}
+        if self.failed or self.closed:
             return
+        self.closed = True
         try:
             self.rec.finish()
             self.get_logger().info(f"wrote {self.output}: {self.rec.messages} messages")

@@ -61,7 +61,8 @@ class TargetPublisher(Node):
                                       "topics are matched")
         self.min_subscribers = declare(self, "min_subscribers", 1,
                                        "Subscribers of target and target_joints to wait for "
-                                       "(2 with a recorder)", int_range=(0, 1000))
+                                       "(with wait_for_recorder, plus the recorder's own "
+                                       "readers of them)", int_range=(0, 1000))
         self.rewards_out = declare(self, "rewards_out", "",
                                    "When the run completes, write its per-trial rewards (.npz)",
                                    read_only=True)
@@ -70,7 +71,9 @@ class TargetPublisher(Node):
                                        float_range=(0.01, 3600.0))
         self.wait_for_recorder = declare(self, "wait_for_recorder", False,
                                          "Also hold trial 0 until a recorder says it has "
-                                         "matched every protocol topic", read_only=True)
+                                         "matched every protocol topic, and until target and "
+                                         "target_joints have matched the readers it has of "
+                                         "its own", read_only=True)
         progress_path = declare(self, "progress_path", "",
                                 "Log every trial's stamp and reward here; started with an "
                                 "existing log of the same run, resume it (after a crash)",
@@ -129,6 +132,7 @@ class TargetPublisher(Node):
                                                    QOS, raw=True, **no_events())
         self.joints_codec = joint_codec(self.joint_names)  # targets go out serialized
         self.recorder_ready = not self.wait_for_recorder
+        self.recorder_readers: set[str] = set()  # topics the recorder reads over DDS
         self._diag_sub = self.create_subscription(
             DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, 10,
             **no_events()) if self.wait_for_recorder else None
@@ -151,8 +155,10 @@ class TargetPublisher(Node):
     # -- the protocol -----------------------------------------------------------------------
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if st.name == "ssrl_ros/recorder" and any(
-                    kv.key == "ready" and kv.value == "true" for kv in st.values):
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name == "ssrl_ros/recorder" and values.get("ready") == "true":
+                self.recorder_readers = set(filter(None, values.get("dds_topics",
+                                                                    "").split(",")))
                 self.recorder_ready = True
                 self.destroy_subscription(self._diag_sub)  # not needed any more
                 self._diag_sub = None
@@ -160,8 +166,9 @@ class TargetPublisher(Node):
 
     def _peers_ready(self) -> bool:
         return (self.recorder_ready
-                and self.pub_target.get_subscription_count() >= self.min_subscribers
-                and self.pub_joints.get_subscription_count() >= self.min_subscribers
+                and all(pub.get_subscription_count() >= self.min_subscribers
+                        + (pub.topic_name in self.recorder_readers)
+                        for pub in (self.pub_target, self.pub_joints))
                 and self.reward_sub.get_publisher_count() > 0)  # also when remapped
 
     def _send(self, resend: bool) -> None:

@@ -30,18 +30,27 @@ def stamp(m):
 
 
 def record_run(d, recorder_in: str):
-    """A bringup run recorded by a recorder in the reward node's process or in its own."""
+    """A bringup run recorded by a recorder in a node's process (sharing its subscriptions), in
+    its own, or with every node in one process ("compose": every topic shared)."""
     path, rewards = d / "run.mcap", d / "rewards.npz"
     env = dict(os.environ, PYTHONPATH=str(REPO))
+    where = ["--compose"] if recorder_in == "compose" else ["--recorder-in", recorder_in]
     proc = subprocess.run([sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", "21x3",
                            "--rule", "RSin", "--seed", "4", "--trials", str(TRIALS), "--quiet",
-                           "--record", str(path), "--recorder-in", recorder_in,
+                           "--record", str(path), *where,
                            "--rewards-out", str(rewards)], env=env, capture_output=True,
                           text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
     logs = Path(re.search(r"logs in (\S+)", proc.stderr).group(1))
-    process = "recorder" if recorder_in == "own" else f"{recorder_in}+recorder"
-    assert "recording" in (logs / f"{process}.log").read_text()  # it ran where it was told
+    process = {"own": "recorder", "compose": "target_publisher+learner+reward+recorder"}.get(
+        recorder_in, f"{recorder_in}+recorder")
+    log = (logs / f"{process}.log").read_text()
+    assert "recording" in log  # it ran where it was told
+    # every topic its host reads or publishes (all four with --compose)
+    shared = {"own": "", "reward": "/action, /reward, /target_joints",
+              "target_publisher": "/reward, /target, /target_joints",
+              "compose": "/action, /reward, /target, /target_joints"}[recorder_in]
+    assert (f"({shared} shared with its peers)" in log) == bool(shared), log
     return path, np.load(rewards)["rewards"]
 
 
@@ -50,7 +59,7 @@ def recorded(tmp_path_factory):
     return record_run(tmp_path_factory.mktemp("rec"), "reward")  # bringup's default
 
 
-@pytest.mark.parametrize("recorder_in", ["reward", "own", "target_publisher"])
+@pytest.mark.parametrize("recorder_in", ["reward", "own", "target_publisher", "compose"])
 def test_every_trial_recorded_once_in_protocol_order(recorded, recorder_in, tmp_path):
     path, rewards = recorded if recorder_in == "reward" else record_run(tmp_path, recorder_in)
     reader = make_reader(open(path, "rb"), decoder_factories=[DecoderFactory()])
