@@ -192,8 +192,9 @@ def _progress_listener(bar: ProgressBar):
             if st.name == "ssrl_ros/target_publisher":
                 v = {kv.key: kv.value for kv in st.values}
                 trial = int(v.get("trial", 0))
-                bar.advance(trial - bar.done, f"trial {trial} phase {v.get('phase', '?')} "
-                                              f"mean reward {float(v.get('mean_reward', 'nan')):.3f}")
+                mean = float(v.get("mean_reward", "nan"))
+                bar.advance(trial - bar.done,
+                            f"trial {trial} phase {v.get('phase', '?')} mean reward {mean:.3f}")
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     return rclpy, node

@@ -236,8 +236,8 @@ def cmd_scaling(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog=PROG, description="Stochastic-synapse RL (Shah & Hougen 2020): data sets, "
-                                       "the paper's experiment and its report.")
+    p = OneLineParser(prog=PROG, description="Stochastic-synapse RL (Shah & Hougen 2020): "
+                      "data sets, the paper's experiment and its report.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 

@@ -6,13 +6,13 @@
 `-p name:=value` sets a parameter of every node in the process, `-p node:name:=value` one node's.
 The nodes share the process's DDS participant: what one of them publishes reaches the others
 in-process, and a message that several of them read crosses from another process once. A
-recorder is given the nodes named before it as peers, and reads what they read through their
-subscriptions (nodes/recorder.py). That is why `bringup --record` runs the recorder in the
-reward node's process: recording then costs the graph a fraction of what a recorder process of
-its own costs (docs/benchmarks.md). The nodes
-share one executor, which batches its wake-ups only if every node asks for it (so a composed
-recorder's `batch_period_s` has no effect). When a node is done (the target publisher's last
-trial), the others still spin for `common.DRAIN_S` before the process shuts down.
+recorder is given the nodes named before it as peers, and records what they read and publish
+through their subscriptions and publishers (nodes/recorder.py). That is why `bringup --record`
+runs the recorder in the reward node's process: recording then costs the graph a fraction of
+what a recorder process of its own costs (docs/benchmarks.md). The nodes share one executor,
+which batches its wake-ups only if every node asks for it (so a composed recorder's
+`batch_period_s` has no effect). When a node is done (the target publisher's last trial), the
+others still spin for `common.DRAIN_S` before the process shuts down.
 """
 
 from __future__ import annotations

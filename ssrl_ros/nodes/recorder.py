@@ -9,11 +9,12 @@ and leaves what was written readable; the node keeps running so the run itself i
 Composed with other nodes (`peers`, nodes/container.py), the recorder shares their protocol
 topics instead of reading them with readers of its own: a topic that a peer reads raw with the
 same type and QoS is recorded after that peer's callback (the same messages, taken once by the
-same participant), and a topic that a peer publishes is recorded as the peer publishes it, for
-as long as no publisher outside the peers appears (then a reader of its own takes over, and
-what both saw is written once). That saves a delivery and a wake-up per message. The topics it
-still reads with its own readers are in its /diagnostics status (`dds_topics`), for the target
-publisher's `wait_for_recorder`.
+same participant), and a topic that a peer publishes is recorded as the peer publishes it
+(log and publish time: just before the publish), for as long as it has no other publisher
+(then a reader of its own takes over: what both saw is written once, and the other
+publisher's messages from before that reader matched it, about 0.2 s, are lost). That saves
+a delivery and a wake-up per message. The topics it still reads with readers of its own are in
+its /diagnostics status (`dds_topics`), for the target publisher's `wait_for_recorder`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from .common import QOS, declare, no_events, run_node, status_array
 DEFAULT_TOPICS = ["target", "target_joints", "action", "reward", "/diagnostics",
                   "/parameter_events"]
 PROTOCOL_TOPICS = ("target", "target_joints", "action", "reward")
+HANDOVER_S = 2.0  # longest a publisher tap records alongside the reader taking over
 
 
 # Types of the run's own topics: subscribed at once, before any publisher is discovered.
@@ -81,10 +83,7 @@ class SubscriptionTap:
 
         def tapped(data, info):
             try:
-                if wants_info:
-                    inner(data, info)
-                else:
-                    inner(data)
+                return inner(data, info) if wants_info else inner(data)
             finally:
                 record(data, info)
 
@@ -94,24 +93,46 @@ class SubscriptionTap:
         self.entity.callback = self._inner
 
 
+class Handover:
+    """A publisher tap's topic passing to a reader of the recorder's own: the reader skips
+    what the tap recorded (sent before the tap was removed, at `cut_ns`)."""
+
+    def __init__(self) -> None:
+        self.recorded: collections.Counter = collections.Counter()
+        self.started = time.monotonic()
+        self.cut_ns: int | None = None
+        self.cut_at = 0.0
+
+    def skips(self, data: bytes, info: dict) -> bool:
+        if self.cut_ns is not None and info["source_timestamp"] > self.cut_ns:
+            return False  # sent after the tap was gone (a re-send may have the same bytes)
+        n = self.recorded.get(data, 0)
+        if n == 0:
+            return False
+        if n == 1:
+            del self.recorded[data]
+        else:
+            self.recorded[data] = n - 1
+        return True
+
+
 class PublisherTap:
     """Records every message a peer's publisher publishes, once it is published (source and
-    receive time: just before the publish). During a handover to a reader, `recorded`
-    counts what it wrote, so that the reader skips those."""
+    receive time: just before the publish)."""
 
     group = "publishers"
 
     def __init__(self, pub: Publisher, record: Record) -> None:
         self.entity = pub
-        self.recorded: collections.Counter | None = None
+        self.handover: Handover | None = None
         inner = pub.publish
 
         def publish(msg) -> None:
             t = time.time_ns()
             inner(msg)
             data = msg if isinstance(msg, bytes) else serialize_message(msg)
-            if self.recorded is not None:
-                self.recorded[data] += 1
+            if self.handover is not None:
+                self.handover.recorded[data] += 1
             record(data, {"source_timestamp": t, "received_timestamp": t})
 
         pub.publish = publish  # shadows the method on this one publisher
@@ -147,6 +168,7 @@ class Recorder(Node):
         self.subscriptions_by_topic: dict[str, Subscription] = {}  # readers of its own
         self.tapped: dict[str, SubscriptionTap | PublisherTap] = {}
         self.protocol_names = {self._resolve(t) for t in PROTOCOL_TOPICS}
+        self._handovers: list[Handover] = []  # ended, their readers may still skip
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
                                               **no_events())
         self._last_status = 0.0
@@ -182,14 +204,13 @@ class Recorder(Node):
                 self._subscribe(name, cls, type_name)
 
     def _subscribe(self, name: str, cls, type_name: str,
-                   skip: collections.Counter | None = None) -> None:
-        """A reader of its own; it skips the messages in `skip` (recorded by a tap)."""
+                   handover: Handover | None = None) -> None:
+        """A reader of its own (taking over from a publisher tap: `handover`)."""
         qos = QOS if name not in ("/diagnostics", "/parameter_events") else QoSProfile(
             depth=1000)
 
         def on_message(data, info):
-            if skip and skip[data] > 0:
-                skip[data] -= 1
+            if handover is not None and handover.recorded and handover.skips(data, info):
                 return
             self._on_message(name, type_name, data, info)
 
@@ -215,9 +236,15 @@ class Recorder(Node):
 
     def _check_taps(self) -> None:
         """A tap whose subscription or publisher its node destroyed is dropped (a reader of
-        its own follows). A publisher tap on a topic that has gained a publisher outside the
-        peers hands over to a reader of its own: it records until that reader has matched
-        every publisher, and the reader skips what the tap recorded."""
+        its own follows). A publisher tap on a topic with another publisher (the tap records
+        only its own) hands over to a reader of its own: the tap records until that reader
+        has matched every publisher (at most HANDOVER_S), and the reader skips what the tap
+        recorded. The other publisher's messages before the reader matched it are not
+        recorded."""
+        now = time.monotonic()
+        for h in [h for h in self._handovers if now - h.cut_at >= 1.0]:
+            h.recorded.clear()  # what was queued for the reader has been taken by now
+            self._handovers.remove(h)
         for name, tap in list(self.tapped.items()):
             if not any(tap.entity in getattr(node, tap.group) for node in self.peers):
                 tap.remove()
@@ -226,19 +253,26 @@ class Recorder(Node):
             if not isinstance(tap, PublisherTap):
                 continue
             publishers = self.count_publishers(name)
-            reader = self.subscriptions_by_topic.get(name)
-            if reader is None:
-                peers = sum(1 for node in self.peers for pub in node.publishers
-                            if pub.topic_name == name)
-                if publishers > peers:
-                    self.get_logger().warn(f"a publisher outside this process on {name}: "
-                                           "recording it with a reader of my own from now on")
-                    tap.recorded = collections.Counter()
+            if tap.handover is None:
+                if publishers > 1:
+                    self.get_logger().warn(
+                        f"another publisher on {name}: recording it with a reader of my own "
+                        "from now on")
+                    tap.handover = Handover()
                     self._subscribe(name, tap.entity.msg_type, self._type_of(name),
-                                    skip=tap.recorded)
-            elif reader.get_publisher_count() >= publishers:
-                tap.remove()  # the reader has every publisher; it still skips what is queued
-                del self.tapped[name]
+                                    handover=tap.handover)
+                continue
+            matched = self.subscriptions_by_topic[name].get_publisher_count()
+            if matched < publishers and now - tap.handover.started < HANDOVER_S:
+                continue
+            if matched < publishers:
+                self.get_logger().warn(f"{name}: my reader has matched {matched} of "
+                                       f"{publishers} publishers after {HANDOVER_S} s; the "
+                                       "others are not recorded until it matches them")
+            tap.remove()
+            tap.handover.cut_ns, tap.handover.cut_at = time.time_ns(), now
+            self._handovers.append(tap.handover)
+            del self.tapped[name]
 
     def _type_of(self, name: str) -> str:
         return next(ty for t, ty in KNOWN_TYPES.items() if self._resolve(t) == name)
@@ -301,17 +335,26 @@ class Recorder(Node):
         except OSError as exc:
             self._fail(exc)
 
+    def _remove_taps(self) -> None:
+        """The peers' subscriptions and publishers as they were."""
+        for tap in self.tapped.values():
+            tap.remove()
+        self.tapped = {}
+
+    def destroy_node(self) -> None:
+        self._remove_taps()
+        super().destroy_node()
+
     def _fail(self, exc: OSError) -> None:
         self.failed = True
+        self._remove_taps()
         self.rec.abort()
         self.get_logger().error(f"recording stopped: cannot write {self.output} "
                                 f"({exc.strerror or exc}); {self.rec.messages} messages before "
                                 "the error are readable")
 
     def close(self) -> None:
-        for tap in self.tapped.values():  # the peers' subscriptions and publishers as they were
-            tap.remove()
-        self.tapped = {}
+        self._remove_taps()
         if self.failed or self.closed:
             return
         self.closed = True

@@ -133,6 +133,7 @@ class TargetPublisher(Node):
         self.joints_codec = joint_codec(self.joint_names)  # targets go out serialized
         self.recorder_ready = not self.wait_for_recorder
         self.recorder_readers: set[str] = set()  # topics the recorder reads over DDS
+        self._waiting_said = time.monotonic()
         self._diag_sub = self.create_subscription(
             DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics, 10,
             **no_events()) if self.wait_for_recorder else None
@@ -164,12 +165,30 @@ class TargetPublisher(Node):
                 self._diag_sub = None
                 return
 
+    def _subscribers_needed(self, pub) -> int:
+        return self.min_subscribers + (pub.topic_name in self.recorder_readers)
+
     def _peers_ready(self) -> bool:
         return (self.recorder_ready
-                and all(pub.get_subscription_count() >= self.min_subscribers
-                        + (pub.topic_name in self.recorder_readers)
+                and all(pub.get_subscription_count() >= self._subscribers_needed(pub)
                         for pub in (self.pub_target, self.pub_joints))
                 and self.reward_sub.get_publisher_count() > 0)  # also when remapped
+
+    def _say_what_is_missing(self) -> None:
+        """Every 5 s while trial 0 waits: what for."""
+        now = time.monotonic()
+        if now - self._waiting_said < 5.0:
+            return
+        self._waiting_said = now
+        missing = [f"{pub.topic_name}: {pub.get_subscription_count()} of "
+                   f"{self._subscribers_needed(pub)} subscribers"
+                   for pub in (self.pub_target, self.pub_joints)
+                   if pub.get_subscription_count() < self._subscribers_needed(pub)]
+        if self.reward_sub.get_publisher_count() == 0:
+            missing.append(f"{self.reward_sub.topic_name}: no publisher")
+        if not self.recorder_ready:
+            missing.append("a recorder's ready status on /diagnostics")
+        self.get_logger().info(f"trial {self.k} waits for {'; '.join(missing)}")
 
     def _send(self, resend: bool) -> None:
         k = self.k
@@ -249,6 +268,7 @@ class TargetPublisher(Node):
                 self._finish()
                 return
             if self.wait_for_peers and not self._peers_ready():
+                self._say_what_is_missing()
                 return
             self.started = True
             self.first_sent_at = now

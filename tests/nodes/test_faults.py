@@ -347,3 +347,16 @@ def test_a_crash_in_native_code_leaves_the_python_stacks_in_the_log(launch, monk
     text = node.text()
     assert "Fatal Python error: Segmentation fault" in text, text
     assert "ssrl_ros/nodes/common.py" in text, text  # the main thread's stack, in run_nodes
+
+
+def test_a_target_publisher_without_peers_says_what_trial_0_waits_for(launch):
+    """Waiting is not silent: every 5 s the log names what is missing."""
+    tp = launch("target_publisher", "3x3", trials=10, wait_for_recorder=True, min_subscribers=2)
+    deadline = time.monotonic() + 30
+    while "trial 0 waits for" not in tp.text():
+        assert tp.proc.poll() is None and time.monotonic() < deadline, tp.text()
+        time.sleep(0.2)
+    line = next(x for x in tp.text().splitlines() if "trial 0 waits for" in x)
+    for missing in ("/target: 0 of 2 subscribers", "/target_joints: 0 of 2 subscribers",
+                    "/reward: no publisher", "a recorder's ready status"):
+        assert missing in line, line

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 
 from ssrl_ros.nodes.common import QOS, no_events
 from ssrl_ros.nodes.executor import LeanExecutor
-from ssrl_ros.nodes.recorder import Recorder
+from ssrl_ros.nodes.recorder import Handover, Recorder
 
 
 def spin_until(executor, condition, timeout=10.0):
@@ -115,12 +115,16 @@ def test_a_peers_publisher_is_recorded_as_it_publishes_and_handed_over_to_a_read
         pub.publish(sent[-1])
         sent.append(reward_bytes(100 + i))
         other.publish(sent[-1])
+    sent.append(sent[-2])  # a re-send: the same bytes again, recorded again
+    pub.publish(sent[-1])
     assert spin_until(ex, lambda: "/taps/reward" not in rec.tapped)  # the reader has both
-    for i in range(20, 30):
+    for i in [*range(20, 30), 19]:  # 19: a re-send of one the tap recorded
         sent.append(reward_bytes(i))
         pub.publish(sent[-1])
     assert spin_until(ex, lambda: rec.rec.messages >= len(sent))
-    ex.spin_once(timeout_sec=0.3)  # anything recorded twice would have arrived by now
+    end = time.monotonic() + 0.3  # anything recorded twice would have arrived by now
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
     rec.close()
     assert "publish" not in vars(pub)  # the peer's publisher as it was
     for node in (outsider, rec, peer):
@@ -131,3 +135,15 @@ def test_a_peers_publisher_is_recorded_as_it_publishes_and_handed_over_to_a_read
     reader = make_reader(open(tmp_path / "taps3.mcap", "rb"))
     recorded = [m.data for _, c, m in reader.iter_messages() if c.topic == "/taps/reward"]
     assert sorted(recorded) == sorted(sent)
+
+
+def test_a_handover_skips_only_what_the_tap_recorded_before_it_was_removed():
+    h = Handover()
+    h.recorded.update([b"a", b"a", b"b"])
+    assert h.skips(b"a", {"source_timestamp": 5}) and h.skips(b"a", {"source_timestamp": 6})
+    assert not h.skips(b"a", {"source_timestamp": 7})  # counted twice, delivered a third time
+    assert not h.skips(b"c", {"source_timestamp": 7})
+    h.cut_ns = 10
+    assert not h.skips(b"b", {"source_timestamp": 11})  # sent after the cut: a new message
+    assert h.skips(b"b", {"source_timestamp": 9})
+    assert not h.recorded  # nothing left behind

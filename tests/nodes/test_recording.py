@@ -50,7 +50,10 @@ def record_run(d, recorder_in: str):
     shared = {"own": "", "reward": "/action, /reward, /target_joints",
               "target_publisher": "/reward, /target, /target_joints",
               "compose": "/action, /reward, /target, /target_joints"}[recorder_in]
-    assert (f"({shared} shared with its peers)" in log) == bool(shared), log
+    if shared:
+        assert f"({shared} shared with its peers)" in log, log
+    else:
+        assert "shared with its peers" not in log, log
     return path, np.load(rewards)["rewards"]
 
 
