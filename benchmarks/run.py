@@ -285,13 +285,13 @@ def main() -> int:
         """Pair by pair, the share of throughput that recording cost, in %."""
         return [100 * (1 - r / b) for b, r in zip(base, recorded)]
 
-    def spread(costs: list[float]) -> str:
+    def cost_spread(costs: list[float]) -> str:
         return f"{statistics.median(costs):.0f} % (pairs {min(costs):.0f} to {max(costs):.0f})"
 
     costs = costs_of(plain, rec)
-    row("  recording cost (median of the pairs)", spread(costs), "<= 10 %")
+    row("  recording cost (median of the pairs)", cost_spread(costs), "<= 10 %")
     costs_own = costs_of(plain, rec_own)
-    row("  recording cost, recorder in a process of its own", spread(costs_own))
+    row("  recording cost, recorder in a process of its own", cost_spread(costs_own))
     row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
     c_med = statistics.median(composed)
     spread = f" ({min(composed):.0f}-{max(composed):.0f})" if pairs > 1 else ""
@@ -300,7 +300,7 @@ def main() -> int:
     row("  --compose / three processes", f"{c_med / p_med:.1f}x")
     costs_c = costs_of(composed, composed_rec)
     row("  recording cost with --compose (median of the pairs)",
-        f"{spread(costs_c)}, {statistics.median(composed_rec):.0f} trials/s")
+        f"{cost_spread(costs_c)}, {statistics.median(composed_rec):.0f} trials/s")
 
     print("scaling (6x6, 8 rules):")
     for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],
