@@ -20,6 +20,7 @@ its /diagnostics status (`dds_topics`), for the target publisher's `wait_for_rec
 from __future__ import annotations
 
 import collections
+import functools
 import importlib
 import os
 import time
@@ -167,7 +168,9 @@ class Recorder(Node):
         self.channels: dict[str, int] = {}
         self.subscriptions_by_topic: dict[str, Subscription] = {}  # readers of its own
         self.tapped: dict[str, SubscriptionTap | PublisherTap] = {}
-        self.protocol_names = {self._resolve(t) for t in PROTOCOL_TOPICS}
+        # the protocol topics it was asked to record: the ones it may share and waits for
+        self.protocol_names = ({self._resolve(t) for t in PROTOCOL_TOPICS}
+                               & {self._resolve(t) for t in self.topics})
         self._handovers: list[Handover] = []  # ended, their readers may still skip
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10,
                                               **no_events())
@@ -220,9 +223,7 @@ class Recorder(Node):
     def _peer_tap(self, name: str, cls, type_name: str) -> SubscriptionTap | PublisherTap | None:
         """A peer's raw subscription of `name` with our type and QoS (it takes exactly what a
         reader of ours would), else a peer's publisher of it."""
-        def record(data: bytes, info: dict) -> None:
-            self._on_message(name, type_name, data, info)
-
+        record = functools.partial(self._on_message, name, type_name)
         for node in self.peers:
             for sub in node.subscriptions:
                 if (sub.topic_name == name and sub.raw and sub.msg_type is cls
@@ -285,7 +286,7 @@ class Recorder(Node):
         """Every protocol topic's subscription has matched a publisher: from now on nothing of
         a trial is missed (the target publisher waits for this with wait_for_recorder). Only
         the protocol topics it was asked to record count; a peer's publisher is matched."""
-        for name in self.protocol_names & {self._resolve(t) for t in self.topics}:
+        for name in self.protocol_names:
             tap = self.tapped.get(name)
             if isinstance(tap, PublisherTap):
                 continue

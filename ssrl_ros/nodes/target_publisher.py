@@ -156,8 +156,10 @@ class TargetPublisher(Node):
     # -- the protocol -----------------------------------------------------------------------
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
+            if st.name != "ssrl_ros/recorder":
+                continue
             values = {kv.key: kv.value for kv in st.values}
-            if st.name == "ssrl_ros/recorder" and values.get("ready") == "true":
+            if values.get("ready") == "true":
                 self.recorder_readers = set(filter(None, values.get("dds_topics",
                                                                     "").split(",")))
                 self.recorder_ready = True

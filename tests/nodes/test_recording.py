@@ -30,7 +30,7 @@ def stamp(m):
 
 
 def record_run(d, recorder_in: str):
-    """A bringup run recorded by a recorder in a node's process (sharing its subscriptions), in
+    """A bringup run recorded by a recorder in a node's process (sharing its topics), in
     its own, or with every node in one process ("compose": every topic shared)."""
     path, rewards = d / "run.mcap", d / "rewards.npz"
     env = dict(os.environ, PYTHONPATH=str(REPO))
