@@ -11,10 +11,12 @@ import json
 import os
 import platform
 import re
+import resource
 import statistics
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +33,10 @@ from ssrl_ros.core.datasets import get_kind  # noqa: E402
 from ssrl_ros.core.reference import run_reference  # noqa: E402
 from ssrl_ros.core.robot import puma560  # noqa: E402
 from ssrl_ros.core.rules import RULE_NAMES, HyperParameters  # noqa: E402
+from benchmarks.stats import median_ci  # noqa: E402
 
 ROWS: list[tuple[str, str, str]] = []
+RAW: dict[str, object] = {}  # the single measurements behind some rows, saved with them
 
 
 def row(name: str, value: str, target: str = "") -> None:
@@ -134,17 +138,26 @@ def single_step() -> float:
     return statistics.median(samples)
 
 
+@dataclass
+class Bringup:
+    trials_per_s: float  # over the trial loop, as bringup reports it
+    cpu_s: float  # user + system CPU of bringup and every process it started, start-up included
+
+
 def bringup(kind: str, trials: int, record: Path | None = None,
-            recorder_in: str = "reward", compose: bool = False) -> float:
+            recorder_in: str = "reward", compose: bool = False) -> Bringup:
     cmd = [sys.executable, "-m", "ssrl_ros.cli.bringup", "--kind", kind, "--trials",
            str(trials), "--quiet"] + (["--compose"] if compose else [])
     if record is not None:
         cmd += ["--record", str(record), "--recorder-in", recorder_in]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=1800)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # bringup has reaped its nodes
     m = re.search(r"= (\d+) trials/s", out.stdout)
     if out.returncode != 0 or not m:
         raise RuntimeError(f"bringup failed:\n{out.stderr[-2000:]}")
-    return float(m.group(1))
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return Bringup(float(m.group(1)), cpu)
 
 
 def pingpong(seconds: float = 5.0, executor: str = "") -> float:
@@ -203,16 +216,8 @@ def scaling(trials_list, runs_list) -> list[tuple[int, int, float]]:
     return out
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="smaller budgets (a smoke run)")
-    args = ap.parse_args()
-    q = args.quick
-    print(f"machine: {machine()}")
-    print(f"  {'measure':58s} {'value':>22s}  target")
-    peak = peak_flops()
-    row("peak float64 matmul (2000x2000)", f"{peak / 1e9:.1f} GFLOP/s")
-
+def engine_rows(q: bool, peak: float) -> None:
+    """Targets 1 and 4: the batch engine's full protocol, its numpy reference, its scaling."""
     runs, trials = (5, 20000) if q else (50, 20000)
     walls, rss = zip(*(engine_full(runs, trials) for _ in range(1 if q else 2)))
     wall, rss = min(walls), max(rss)
@@ -230,6 +235,15 @@ def main() -> int:
     row("engine useful FLOP/s / peak matmul FLOP/s", f"{100 * achieved / peak:.1f} %")
     row("  (slice: engine useful GFLOP/s, single thread)", f"{flops / t_eng / 1e9:.2f}")
 
+    print("scaling (6x6, 8 rules):")
+    for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],
+                                     [1, 10, 50, 200] if not q else [1, 10, 50]):
+        per = t / (8 * runs_ * trials_) * 1e9
+        row(f"  runs {runs_:4d} x trials {trials_:6d}", f"{t:.2f} s = {per:.0f} ns/trial")
+
+
+def graph_rows(q: bool) -> None:
+    """Targets 2 and 3: the learner step, the nodes' callbacks, the graph over DDS."""
     step = single_step()
     row("single learner step (act + learn, 6x6), median", f"{step * 1e6:.1f} us", "<= 30 us")
 
@@ -237,78 +251,122 @@ def main() -> int:
     row("the nodes' callbacks per trial, one process, no DDS (tp / learner / reward)",
         f"{tp_us:.1f} / {learner_us:.1f} / {reward_us:.1f} us")
 
-    # 5 pairs: one pair's recording cost spreads by about +-6 points with the machine's spell
-    g_trials, pairs = (3000, 1) if q else (20000, 5)
+    # One pair of a plain and a recorded bringup spreads by +-10 points (the machine's spells,
+    # and where the scheduler puts three processes on two cores), so the recording cost is the
+    # median over many rounds of short bringups, with a confidence interval of that median.
+    g_trials, rounds = (3000, 2) if q else (10000, 16)
     rtt_lean = pingpong(3 if q else 5, "lean")
     row("DDS ping-pong, two rclpy processes (LeanExecutor)", f"{rtt_lean:.0f} round trips/s")
     skel_typed = skeleton(3 if q else 5, "typed")
     skel_raw = skeleton(3 if q else 5, "raw")
     row("protocol skeleton, 3 processes, rclpy message objects", f"{skel_typed:.0f} trials/s")
     row("protocol skeleton, 3 processes, serialized (as the nodes)", f"{skel_raw:.0f} trials/s")
-    # plain and recorded runs alternate, so a slow spell of the machine hits both alike
-    # and each plain run follows a ping-pong of its own: the ratio is taken pair by pair, since
-    # one ping-pong alone varied by up to 1.5x between runs of the benchmark
-    plain, rec, rec_own, sizes, composed, composed_rec, rtts = [], [], [], [], [], [], []
-    for i in range(pairs):
-        rtts.append(pingpong(3 if q else 5))
-        plain.append(bringup("6x6", g_trials))
-        rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}_{i}.mcap")
-        try:
-            rec.append(bringup("6x6", g_trials, rec_path))
-            sizes.append(rec_path.stat().st_size)
-            rec_path.unlink()
-            composed.append(bringup("6x6", g_trials, compose=True))
-            composed_rec.append(bringup("6x6", g_trials, rec_path, compose=True))
-            rec_path.unlink()
-            rec_own.append(bringup("6x6", g_trials, rec_path, recorder_in="own"))
-        finally:
-            rec_path.unlink(missing_ok=True)
-    p_med, r_med = statistics.median(plain), statistics.median(rec)
-    spread = f" ({min(plain):.0f}-{max(plain):.0f})" if pairs > 1 else ""
-    row(f"bringup 6x6, {g_trials} trials, median of {pairs}", f"{p_med:.0f} trials/s{spread}",
+    by_round: list[dict[str, Bringup]] = []  # each round's bringups, by variant
+    rtts, sizes = [], []
+    rec_path = Path(f"/tmp/ssrl_bench_{os.getpid()}.mcap")
+    variants = {
+        "plain": lambda: bringup("6x6", g_trials),
+        "rec": lambda: bringup("6x6", g_trials, rec_path),
+        "own": lambda: bringup("6x6", g_trials, rec_path, recorder_in="own"),
+        "compose": lambda: bringup("6x6", g_trials, compose=True),
+        "compose_rec": lambda: bringup("6x6", g_trials, rec_path, compose=True),
+    }
+    print(f"  ({rounds} rounds of 6x6 bringups, {g_trials} trials each ...)", flush=True)
+    try:
+        for i in range(rounds):
+            by_round.append({})
+            # the ping-pong measures the middleware next to the plain bringup, since one
+            # ping-pong alone varied by up to 1.5x between runs of the benchmark; every other
+            # round runs in reverse, so a drift within a round hits both runs of a pair alike;
+            # the other variants run in half of the rounds, as many forward as in reverse
+            order = ["ping", "plain", "rec"]
+            if (i // 2) % 2 == 0 or q:
+                order += ["own", "compose", "compose_rec"]
+            for name in order if i % 2 == 0 else order[::-1]:
+                if name == "ping":
+                    rtts.append(pingpong(3 if q else 4))
+                    continue
+                by_round[i][name] = variants[name]()
+                if rec_path.exists():
+                    if name == "rec":
+                        sizes.append(rec_path.stat().st_size)
+                    rec_path.unlink()
+            print(f"  (round {i + 1} of {rounds} done)", flush=True)
+    finally:
+        rec_path.unlink(missing_ok=True)
+    RAW["bringups_trials_per_s_and_cpu_s_by_round"] = [
+        {k: [b.trials_per_s, b.cpu_s] for k, b in r.items()} for r in by_round]
+    RAW["pingpong_round_trips_per_s"] = rtts
+    runs_of = {k: [r[k] for r in by_round if k in r] for k in variants}
+    rate = {k: [b.trials_per_s for b in v] for k, v in runs_of.items()}
+    plain, rec = rate["plain"], rate["rec"]
+    n = f"median of {rounds}"
+
+    def spread(values: list[float], fmt: str = ".0f") -> str:
+        return f" ({min(values):{fmt}}-{max(values):{fmt}})" if len(values) > 1 else ""
+
+    p_med = statistics.median(plain)
+    row(f"bringup 6x6, {g_trials} trials, {n}", f"{p_med:.0f} trials/s{spread(plain)}",
         ">= 1000")
     rtt = statistics.median(rtts)
-    spread = f" ({min(rtts):.0f}-{max(rtts):.0f})" if pairs > 1 else ""
-    row(f"DDS ping-pong, two rclpy processes (rclpy executor), median of {pairs}",
-        f"{rtt:.0f} round trips/s{spread}")
+    row(f"DDS ping-pong, two rclpy processes (rclpy executor), {n}",
+        f"{rtt:.0f} round trips/s{spread(rtts)}")
     ratios = [p / r for p, r in zip(plain, rtts)]
-    row("  trials/s / round trips/s (rclpy executor; median of the pairs)",
-        f"{statistics.median(ratios):.2f}" + (f" ({min(ratios):.2f}-{max(ratios):.2f})"
-                                               if pairs > 1 else ""), ">= 0.5")
+    row("  trials/s / round trips/s (rclpy executor; median of the rounds)",
+        f"{statistics.median(ratios):.2f}{spread(ratios, '.2f')}", ">= 0.5")
     row("  trials/s / round trips/s (LeanExecutor)", f"{p_med / rtt_lean:.2f}")
     row("  trials/s / serialized skeleton trials/s (the nodes' own cost)",
         f"{p_med / skel_raw:.2f}")
-    spread = f" ({min(rec):.0f}-{max(rec):.0f})" if pairs > 1 else ""
-    row(f"bringup 6x6 recorded (recorder in the reward process), median of {pairs}",
-        f"{r_med:.0f} trials/s{spread}")
-    def costs_of(base: list[float], recorded: list[float]) -> list[float]:
-        """Pair by pair, the share of throughput that recording cost, in %."""
-        return [100 * (1 - r / b) for b, r in zip(base, recorded)]
+    row(f"bringup 6x6 recorded (recorder in the reward process), {n}",
+        f"{statistics.median(rec):.0f} trials/s{spread(rec)}")
 
-    def cost_spread(costs: list[float]) -> str:
-        return f"{statistics.median(costs):.0f} % (pairs {min(costs):.0f} to {max(costs):.0f})"
+    def cost(base: str, recorded: str) -> str:
+        """Round by round, the share of throughput that recording cost, in %: the median,
+        its confidence interval and the range."""
+        costs = [100 * (1 - r[recorded].trials_per_s / r[base].trials_per_s)
+                 for r in by_round if base in r and recorded in r]
+        lo, hi, coverage = median_ci(costs)
+        return (f"{statistics.median(costs):.1f} % ({100 * coverage:.0f} % CI {lo:.1f} to "
+                f"{hi:.1f}; {len(costs)} rounds, {min(costs):.0f} to {max(costs):.0f})")
 
-    costs = costs_of(plain, rec)
-    row("  recording cost (median of the pairs)", cost_spread(costs), "<= 10 %")
-    costs_own = costs_of(plain, rec_own)
-    row("  recording cost, recorder in a process of its own", cost_spread(costs_own))
+    def cpu_per_trial(name: str) -> float:
+        return statistics.median(b.cpu_s for b in runs_of[name]) / g_trials * 1e6
+
+    row("  recording cost (median of the rounds)", cost("plain", "rec"), "<= 10 %")
+    cpu_plain, cpu_rec = cpu_per_trial("plain"), cpu_per_trial("rec")
+    row("  CPU per trial, all processes with start-up, plain / recorded",
+        f"{cpu_plain:.0f} / {cpu_rec:.0f} us (+{100 * (cpu_rec / cpu_plain - 1):.0f} %)")
+    row("  recording cost, recorder in a process of its own", cost("plain", "own"))
     row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
+    composed, composed_rec = rate["compose"], rate["compose_rec"]
     c_med = statistics.median(composed)
-    spread = f" ({min(composed):.0f}-{max(composed):.0f})" if pairs > 1 else ""
-    row(f"bringup 6x6 --compose (all nodes in one process), median of {pairs}",
-        f"{c_med:.0f} trials/s{spread}")
+    row(f"bringup 6x6 --compose (all nodes in one process), median of {len(composed)}",
+        f"{c_med:.0f} trials/s{spread(composed)}")
     row("  --compose / three processes", f"{c_med / p_med:.1f}x")
-    costs_c = costs_of(composed, composed_rec)
-    row("  recording cost with --compose (median of the pairs)",
-        f"{cost_spread(costs_c)}, {statistics.median(composed_rec):.0f} trials/s")
+    row("  recording cost with --compose (median of the rounds)",
+        f"{cost('compose', 'compose_rec')}, {statistics.median(composed_rec):.0f} trials/s")
 
-    print("scaling (6x6, 8 rules):")
-    for runs_, trials_, t in scaling([2000, 5000, 20000] if not q else [2000, 5000],
-                                     [1, 10, 50, 200] if not q else [1, 10, 50]):
-        per = t / (8 * runs_ * trials_) * 1e9
-        row(f"  runs {runs_:4d} x trials {trials_:6d}", f"{t:.2f} s = {per:.0f} ns/trial")
-    (ROOT / "benchmarks" / "last_results.json").write_text(json.dumps(
-        {"machine": machine(), "rows": ROWS}, indent=1))
+
+SECTIONS = ("engine", "graph")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="smaller budgets (a smoke run)")
+    ap.add_argument("--only", choices=SECTIONS, help="one section: the batch engine (targets "
+                    "1, 4) or the learner step and the graph (targets 2, 3)")
+    args = ap.parse_args()
+    print(f"machine: {machine()}")
+    print(f"  {'measure':58s} {'value':>22s}  target")
+    peak = peak_flops()
+    row("peak float64 matmul (2000x2000)", f"{peak / 1e9:.1f} GFLOP/s")
+    if args.only in (None, "engine"):
+        engine_rows(args.quick, peak)
+    if args.only in (None, "graph"):
+        graph_rows(args.quick)
+    name = "last_results.json" if args.only is None else f"last_results_{args.only}.json"
+    (ROOT / "benchmarks" / name).write_text(json.dumps(
+        {"machine": machine(), "rows": ROWS, "raw": RAW}, indent=1))
     return 0
 
 
