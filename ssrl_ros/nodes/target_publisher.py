@@ -34,11 +34,12 @@ from .common import (QOS, TOPIC_DIAGNOSTICS, TOPIC_REWARD, TOPIC_TARGET, TOPIC_T
 
 class TargetPublisher(Node):
     """`data`: a prepared trial sequence (replay); by default the run's data set is generated.
-    `open_loop_hz` > 0: publish at that rate without waiting for rewards (replay --rate)."""
+    `open_loop_hz` > 0: publish at that rate without waiting for rewards (replay --rate).
+    `node_options`: rclpy Node's keyword arguments (context, namespace, ...)."""
 
     def __init__(self, node_name: str = "target_publisher", data=None,
-                 open_loop_hz: float = 0.0) -> None:
-        super().__init__(node_name)
+                 open_loop_hz: float = 0.0, **node_options) -> None:
+        super().__init__(node_name, **node_options)
         kind = get_kind(declare(self, "kind", data.kind.name if data is not None else "6x6",
                                 "Data-set kind (3x3, 6x3, 6x6, 21x3, 30x3, 24x6)",
                                 read_only=True))
