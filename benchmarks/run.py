@@ -277,7 +277,8 @@ def graph_rows(q: bool) -> None:
             by_round.append({})
             # the ping-pong measures the middleware next to the plain bringup, since one
             # ping-pong alone varied by up to 1.5x between runs of the benchmark; every other
-            # round runs in reverse, so a drift within a round hits both runs of a pair alike;
+            # round runs in reverse, so what running first or second does to a run (or a
+            # drift over a round) biases half of the rounds one way and half the other;
             # the other variants run in half of the rounds, as many forward as in reverse
             order = ["ping", "plain", "rec"]
             if (i // 2) % 2 == 0 or q:
@@ -333,11 +334,17 @@ def graph_rows(q: bool) -> None:
         return statistics.median(b.cpu_s for b in runs_of[name]) / g_trials * 1e6
 
     row("  recording cost (median of the rounds)", cost("plain", "rec"), "<= 10 %")
-    cpu_plain, cpu_rec = cpu_per_trial("plain"), cpu_per_trial("rec")
-    row("  CPU per trial, all processes with start-up, plain / recorded",
-        f"{cpu_plain:.0f} / {cpu_rec:.0f} us (+{100 * (cpu_rec / cpu_plain - 1):.0f} %)")
+    extra_cpu = [100 * (r["rec"].cpu_s / r["plain"].cpu_s - 1) for r in by_round]
+    lo, hi, coverage = median_ci(extra_cpu)
+    row("  CPU per trial, all processes with start-up, plain / recorded (medians)",
+        f"{cpu_per_trial('plain'):.0f} / {cpu_per_trial('rec'):.0f} us")
+    row("    recorded / plain CPU, median of the rounds",
+        f"{statistics.median(extra_cpu):+.1f} % ({100 * coverage:.0f} % CI {lo:+.1f} to "
+        f"{hi:+.1f})")
     row("  recording cost, recorder in a process of its own", cost("plain", "own"))
-    row(f"  recording size per {g_trials} trials", f"{statistics.median(sizes) / 1e6:.1f} MB")
+    if sizes:
+        row(f"  recording size per {g_trials} trials",
+            f"{statistics.median(sizes) / 1e6:.1f} MB")
     composed, composed_rec = rate["compose"], rate["compose_rec"]
     c_med = statistics.median(composed)
     row(f"bringup 6x6 --compose (all nodes in one process), median of {len(composed)}",
@@ -360,13 +367,15 @@ def main() -> int:
     print(f"  {'measure':58s} {'value':>22s}  target")
     peak = peak_flops()
     row("peak float64 matmul (2000x2000)", f"{peak / 1e9:.1f} GFLOP/s")
-    if args.only in (None, "engine"):
-        engine_rows(args.quick, peak)
-    if args.only in (None, "graph"):
-        graph_rows(args.quick)
     name = "last_results.json" if args.only is None else f"last_results_{args.only}.json"
-    (ROOT / "benchmarks" / name).write_text(json.dumps(
-        {"machine": machine(), "rows": ROWS, "raw": RAW}, indent=1))
+    try:
+        if args.only in (None, "engine"):
+            engine_rows(args.quick, peak)
+        if args.only in (None, "graph"):
+            graph_rows(args.quick)
+    finally:  # what was measured is kept, also when a later row fails
+        (ROOT / "benchmarks" / name).write_text(json.dumps(
+            {"machine": machine(), "rows": ROWS, "raw": RAW}, indent=1))
     return 0
 
 

@@ -8,7 +8,8 @@ import math
 def median_ci(values: list[float], level: float = 0.95) -> tuple[float, float, float]:
     """A distribution-free confidence interval of the median, as (low, high, coverage): the
     order statistics x(k) and x(n + 1 - k) with the largest k for which
-    P(Binomial(n, 1/2) < k) <= (1 - level) / 2, whose coverage is 1 - 2 P(Binomial(n, 1/2) < k).
+    P(Binomial(n, 1/2) < k) <= (1 - level) / 2 (and k <= n / 2), whose coverage is
+    1 - 2 P(Binomial(n, 1/2) < k).
     When n is too small for the level, the whole range, with its (lower) coverage."""
     xs, n = sorted(values), len(values)
     if n == 0:
