@@ -321,26 +321,27 @@ def graph_rows(q: bool) -> None:
     row(f"bringup 6x6 recorded (recorder in the reward process), {n}",
         f"{statistics.median(rec):.0f} trials/s{spread(rec)}")
 
+    def median_with_ci(values: list[float], sign: str = "") -> str:
+        lo, hi, coverage = median_ci(values)
+        return (f"{statistics.median(values):{sign}.1f} % ({100 * coverage:.0f} % CI "
+                f"{lo:{sign}.1f} to {hi:{sign}.1f}")
+
     def cost(base: str, recorded: str) -> str:
         """Round by round, the share of throughput that recording cost, in %: the median,
         its confidence interval and the range."""
         costs = [100 * (1 - r[recorded].trials_per_s / r[base].trials_per_s)
                  for r in by_round if base in r and recorded in r]
-        lo, hi, coverage = median_ci(costs)
-        return (f"{statistics.median(costs):.1f} % ({100 * coverage:.0f} % CI {lo:.1f} to "
-                f"{hi:.1f}; {len(costs)} rounds, {min(costs):.0f} to {max(costs):.0f})")
+        return (f"{median_with_ci(costs)}; {len(costs)} rounds, {min(costs):.0f} to "
+                f"{max(costs):.0f})")
 
     def cpu_per_trial(name: str) -> float:
         return statistics.median(b.cpu_s for b in runs_of[name]) / g_trials * 1e6
 
     row("  recording cost (median of the rounds)", cost("plain", "rec"), "<= 10 %")
     extra_cpu = [100 * (r["rec"].cpu_s / r["plain"].cpu_s - 1) for r in by_round]
-    lo, hi, coverage = median_ci(extra_cpu)
     row("  CPU per trial, all processes with start-up, plain / recorded (medians)",
         f"{cpu_per_trial('plain'):.0f} / {cpu_per_trial('rec'):.0f} us")
-    row("    recorded / plain CPU, median of the rounds",
-        f"{statistics.median(extra_cpu):+.1f} % ({100 * coverage:.0f} % CI {lo:+.1f} to "
-        f"{hi:+.1f})")
+    row("    recorded / plain CPU, median of the rounds", median_with_ci(extra_cpu, "+") + ")")
     row("  recording cost, recorder in a process of its own", cost("plain", "own"))
     if sizes:
         row(f"  recording size per {g_trials} trials",

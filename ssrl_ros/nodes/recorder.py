@@ -123,8 +123,8 @@ class PublisherTap:
 
     group = "publishers"
 
-    def __init__(self, pub: Publisher, record: Record) -> None:
-        self.entity = pub
+    def __init__(self, pub: Publisher, type_name: str, record: Record) -> None:
+        self.entity, self.type_name = pub, type_name
         self.handover: Handover | None = None
         inner = pub.publish
 
@@ -212,10 +212,13 @@ class Recorder(Node):
         qos = QOS if name not in ("/diagnostics", "/parameter_events") else QoSProfile(
             depth=1000)
 
-        def on_message(data, info):
-            if handover is not None and handover.recorded and handover.skips(data, info):
-                return
-            self._on_message(name, type_name, data, info)
+        record = functools.partial(self._on_message, name, type_name)
+        if handover is None:
+            on_message = record
+        else:
+            def on_message(data, info):
+                if not (handover.recorded and handover.skips(data, info)):
+                    record(data, info)
 
         self.subscriptions_by_topic[name] = self.create_subscription(
             cls, name, on_message, qos, raw=True, **no_events())
@@ -232,7 +235,7 @@ class Recorder(Node):
         for node in self.peers:
             for pub in node.publishers:
                 if pub.topic_name == name and pub.msg_type is cls and pub.qos_profile == QOS:
-                    return PublisherTap(pub, record)
+                    return PublisherTap(pub, type_name, record)
         return None
 
     def _check_taps(self) -> None:
@@ -260,7 +263,7 @@ class Recorder(Node):
                         f"another publisher on {name}: recording it with a reader of my own "
                         "from now on")
                     tap.handover = Handover()
-                    self._subscribe(name, tap.entity.msg_type, self._type_of(name),
+                    self._subscribe(name, tap.entity.msg_type, tap.type_name,
                                     handover=tap.handover)
                 continue
             matched = self.subscriptions_by_topic[name].get_publisher_count()
@@ -274,9 +277,6 @@ class Recorder(Node):
             tap.handover.cut_ns, tap.handover.cut_at = time.time_ns(), now
             self._handovers.append(tap.handover)
             del self.tapped[name]
-
-    def _type_of(self, name: str) -> str:
-        return next(ty for t, ty in KNOWN_TYPES.items() if self._resolve(t) == name)
 
     def dds_topics(self) -> list[str]:
         """The topics it reads with readers of its own."""

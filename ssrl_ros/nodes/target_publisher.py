@@ -171,26 +171,27 @@ class TargetPublisher(Node):
     def _subscribers_needed(self, pub) -> int:
         return self.min_subscribers + (pub.topic_name in self.recorder_readers)
 
-    def _peers_ready(self) -> bool:
-        return (self.recorder_ready
-                and all(pub.get_subscription_count() >= self._subscribers_needed(pub)
-                        for pub in (self.pub_target, self.pub_joints))
-                and self.reward_sub.get_publisher_count() > 0)  # also when remapped
+    def _waiting_for(self) -> list[str]:
+        """What trial 0 still waits for (nothing: it can go)."""
+        missing = [f"{pub.topic_name}: {pub.get_subscription_count()} of "
+                   f"{self._subscribers_needed(pub)} subscribers"
+                   for pub in (self.pub_target, self.pub_joints)
+                   if pub.get_subscription_count() < self._subscribers_needed(pub)]
+        if self.reward_sub.get_publisher_count() == 0:  # also when remapped
+            missing.append(f"{self.reward_sub.topic_name}: no publisher")
+        if not self.recorder_ready:
+            missing.append("a recorder's ready status on /diagnostics")
+        return missing
 
-    def _say_what_is_missing(self) -> None:
+    def _peers_ready(self) -> bool:
+        return not self._waiting_for()
+
+    def _say_what_is_missing(self, missing: list[str]) -> None:
         """Every 5 s while trial 0 waits: what for."""
         now = time.monotonic()
         if now - self._waiting_said < 5.0:
             return
         self._waiting_said = now
-        missing = [f"{pub.topic_name}: {pub.get_subscription_count()} of "
-                   f"{self._subscribers_needed(pub)} subscribers"
-                   for pub in (self.pub_target, self.pub_joints)
-                   if pub.get_subscription_count() < self._subscribers_needed(pub)]
-        if self.reward_sub.get_publisher_count() == 0:
-            missing.append(f"{self.reward_sub.topic_name}: no publisher")
-        if not self.recorder_ready:
-            missing.append("a recorder's ready status on /diagnostics")
         self.get_logger().info(f"trial {self.k} waits for {'; '.join(missing)}")
 
     def _send(self, resend: bool) -> None:
@@ -270,8 +271,9 @@ class TargetPublisher(Node):
                 self.get_logger().info("the progress log says the run is complete")
                 self._finish()
                 return
-            if self.wait_for_peers and not self._peers_ready():
-                self._say_what_is_missing()
+            missing = self._waiting_for() if self.wait_for_peers else []
+            if missing:
+                self._say_what_is_missing(missing)
                 return
             self.started = True
             self.first_sent_at = now
