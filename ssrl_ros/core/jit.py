@@ -12,6 +12,8 @@ import os
 from pathlib import Path
 from typing import Any, Callable
 
+import math
+
 try:  # pragma: no cover - which branch runs depends on the machine
     if os.environ.get("SSRL_DISABLE_JIT") == "1":
         raise ImportError("disabled by SSRL_DISABLE_JIT=1")
@@ -44,3 +46,40 @@ def sources_digest(*names: str) -> str:
             digest.update(name.encode())
     return digest.hexdigest()[:12]
 
+
+
+ROUNDER = 6755399441055744.0  # 1.5 * 2^52: x + ROUNDER rounds x to an integer, |x| < 2^51
+_ROUNDER_BITS = 0x4338000000000000  # its bits; the integer k of t = k + ROUNDER is the difference
+
+
+def _scale_by_pow2(p: float, t: float) -> float:
+    """p * 2^k1 * 2^k2 where k = t - ROUNDER, k1 = floor(k / 2), k2 = k - k1 (see below)."""
+    k = int(t - ROUNDER)
+    k1 = k >> 1
+    return float(p) * math.ldexp(1.0, k1) * math.ldexp(1.0, k - k1)  # Python floats: inf, no warning
+
+
+if HAVE_NUMBA and not numba.config.DISABLE_JIT:
+    from llvmlite import ir
+    from numba import types
+    from numba.core.extending import intrinsic
+
+    @intrinsic
+    def scale_by_pow2(typingctx, p, t):
+        """p * 2^k1 * 2^k2 for the integer k held in t = k + ROUNDER (|k| <= 1100), with
+        k1 = floor(k / 2) and k2 = k - k1: both powers are normal numbers, so the first
+        product is exact and the second rounds once, also into overflow or the subnormals.
+        Each power of two is built from its bits (exponent k + 1023), integer operations that
+        vectorise, where ldexp would be a call."""
+        def codegen(context, builder, signature, args):
+            i64, f64 = ir.IntType(64), ir.DoubleType()
+            k = builder.sub(builder.bitcast(args[1], i64), ir.Constant(i64, _ROUNDER_BITS))
+            k1 = builder.ashr(k, ir.Constant(i64, 1))
+
+            def pow2(n):
+                biased = builder.add(n, ir.Constant(i64, 1023))
+                return builder.bitcast(builder.shl(biased, ir.Constant(i64, 52)), f64)
+            return builder.fmul(builder.fmul(args[0], pow2(k1)), pow2(builder.sub(k, k1)))
+        return types.float64(types.float64, types.float64), codegen
+else:  # pragma: no cover - without numba (or with NUMBA_DISABLE_JIT) the same in Python
+    scale_by_pow2 = _scale_by_pow2

@@ -71,9 +71,9 @@ def _compile_lane_kernels(n_lanes: int):
                     e = S[k, j, b] * zkj
                     eps[k, j, b] = e
                     o[j, b] += y[k, b] * (W[k, j, b] + e)
-        for j in range(n_out):
-            for b in range(n_lanes):
-                o[j, b] = logistic(o[j, b] / n_k, lam)
+        o_flat = o.reshape(n_out * n_lanes)
+        for m in range(n_out * n_lanes):  # (j, b) as one index: the logistics vectorise
+            o_flat[m] = logistic(o_flat[m] / n_k, lam)
 
     def update(x, V, W, S, z, eps, y, a, lam, eta_w, eta_sigma, eta_hidden, c_sigma, basis,
                sigma_input, weight_input, e, delta):
@@ -102,11 +102,12 @@ def _compile_lane_kernels(n_lanes: int):
             for j in range(n_out):
                 for b in range(n_lanes):
                     delta[h, b] += W[h, j, b] * e[j, b]
-            for b in range(n_lanes):
-                delta[h, b] = lam * y[h, b] * (1.0 - y[h, b]) * delta[h, b] / n_k
         n_hb = n_hidden * n_lanes
         V_rows = V.reshape(n_in, n_hb)
         delta_flat = delta.reshape(n_hb)
+        y_flat = y.reshape(n_k * n_lanes)
+        for m in range(n_hb):  # (h, b) as one index, as in forward
+            delta_flat[m] = lam * y_flat[m] * (1.0 - y_flat[m]) * delta_flat[m] / n_k
         for i in range(n_in - 1):
             xi = x[i]
             if xi != 0.0:
