@@ -34,7 +34,7 @@ from .task import from_unit, reward_eq12, to_unit
 
 def _run_trials_source_digest() -> str:
     """The sources of the kernels `_run_trials` calls from other files (see trial_loop)."""
-    return sources_digest("network.py", "rules.py", "task.py")
+    return sources_digest("network.py", "rules.py", "simd.py", "task.py")
 
 
 # Placeholders: trial_loop binds a lane count and its kernels to these names in the globals it

@@ -20,22 +20,30 @@ from .jit import kernel, sources_digest
 from .rules import (HyperParameters, Rule, logistic, parse_rule, sigma_delta, sigma_next,
                     weight_delta, expected_reward_next)
 from .seeding import generator, run_seeds
+from .simd import backprop_simd, forward_synapses_simd, update_synapses_simd
 
 STATE_FORMAT = "ssrl_ros.network/1"
 
 
 def _compile_lane_kernels(n_lanes: int):
     """`forward` and `update` for exactly `n_lanes` networks ("lanes") that share the input x and
-    the noise z. The lane count is a compile-time constant, so the lane loops unroll and
-    vectorise; with 1 lane the code is the plain single-network kernel.
+    the noise z. The lane count is a compile-time constant; with 1 lane the code is the plain
+    single-network kernel. With more (and numba), the loops over the K x J synapses run as
+    B-wide vector code (`simd.py`, the same operations as the scalar loops they replace, which
+    stay here as the reference), and the loops over (h, b) and (j, b) as one index, which
+    LLVM vectorises.
 
     The last axis of every state array is the lane b: V (I, H, B), W and S (K, J, B), scratch
-    u (H, B), y (K, B, = y~), eps (K, J, B), o (J, B), e (J, B), delta (H, B). Each lane does
+    u (H, B), y (K, B, = y~), eps (K, J, B), o (J, B), e (J, B), delta (H, B), all
+    C-contiguous with exactly B lanes (unchecked, as every index here). Each lane does
     exactly what a single network would, the same operations in the same order, so lane b of
     the batch engine equals the learner node's network bit for bit.
 
-    Their names carry the lane count and a digest of the callees' sources (rules.py): numba's
-    disk cache checks only this file, and would otherwise load kernels built on old rules."""
+    Their names carry the lane count and a digest of the callees' sources (rules.py, simd.py):
+    numba's disk cache checks only this file, and would otherwise load kernels built on old
+    rules."""
+
+    vector_lanes = n_lanes > 1 and update_synapses_simd is not None
 
     def forward(x, V, W, S, z, lam, u, y, eps, o):
         """One stochastic pass. Hidden: u_h = (1/I) sum_i x~_i V_ih, y_h = f(u_h); output: the
@@ -61,16 +69,19 @@ def _compile_lane_kernels(n_lanes: int):
             y_flat[m] = logistic(u_flat[m] / n_in, lam)
         for b in range(n_lanes):
             y[n_hidden, b] = 1.0  # bias input of the output layer
-        for j in range(n_out):
-            for b in range(n_lanes):
-                o[j, b] = 0.0
-        for k in range(n_k):
+        if vector_lanes:  # the loop below as vector code (simd.py), the same bits
+            forward_synapses_simd(W, S, z, y, eps, o, n_lanes)
+        else:
             for j in range(n_out):
-                zkj = z[k, j]
                 for b in range(n_lanes):
-                    e = S[k, j, b] * zkj
-                    eps[k, j, b] = e
-                    o[j, b] += y[k, b] * (W[k, j, b] + e)
+                    o[j, b] = 0.0
+            for k in range(n_k):
+                for j in range(n_out):
+                    zkj = z[k, j]
+                    for b in range(n_lanes):
+                        e = S[k, j, b] * zkj
+                        eps[k, j, b] = e
+                        o[j, b] += y[k, b] * (W[k, j, b] + e)
         o_flat = o.reshape(n_out * n_lanes)
         for m in range(n_out * n_lanes):  # (j, b) as one index: the logistics vectorise
             o_flat[m] = logistic(o_flat[m] / n_k, lam)
@@ -86,22 +97,25 @@ def _compile_lane_kernels(n_lanes: int):
         (1/K) sum_j w_hj e_j; V_ih += eta_h (1/I) x~_i delta_h."""
         n_in, n_hidden = V.shape[0], V.shape[1]
         n_k, n_out = W.shape[0], W.shape[1]
-        for j in range(n_out):
-            for b in range(n_lanes):
-                e[j, b] = 0.0
-        for k in range(n_k):
+        if vector_lanes:  # the loops below as vector code (simd.py), the same bits
+            backprop_simd(W, eps, y, a, e, delta, n_hidden, n_lanes)
+        else:
             for j in range(n_out):
                 for b in range(n_lanes):
-                    e[j, b] += y[k, b] * eps[k, j, b]
-        for j in range(n_out):
-            for b in range(n_lanes):
-                e[j, b] = a[b] * e[j, b] / n_k
-        for h in range(n_hidden):
-            for b in range(n_lanes):
-                delta[h, b] = 0.0
+                    e[j, b] = 0.0
+            for k in range(n_k):
+                for j in range(n_out):
+                    for b in range(n_lanes):
+                        e[j, b] += y[k, b] * eps[k, j, b]
             for j in range(n_out):
                 for b in range(n_lanes):
-                    delta[h, b] += W[h, j, b] * e[j, b]
+                    e[j, b] = a[b] * e[j, b] / n_k
+            for h in range(n_hidden):
+                for b in range(n_lanes):
+                    delta[h, b] = 0.0
+                for j in range(n_out):
+                    for b in range(n_lanes):
+                        delta[h, b] += W[h, j, b] * e[j, b]
         n_hb = n_hidden * n_lanes
         V_rows = V.reshape(n_in, n_hb)
         delta_flat = delta.reshape(n_hb)
@@ -117,6 +131,10 @@ def _compile_lane_kernels(n_lanes: int):
         c = eta_hidden / n_in
         for m in range(n_hb):
             V_rows[n_in - 1, m] += c * delta_flat[m]
+        if vector_lanes:  # the loop below as vector code (simd.py), the same bits
+            update_synapses_simd(W, S, eps, y, z, a, basis, sigma_input, weight_input, eta_w,
+                                 eta_sigma, c_sigma, n_lanes)
+            return
         for k in range(n_k):
             for j in range(n_out):
                 zkj = z[k, j]
@@ -128,7 +146,7 @@ def _compile_lane_kernels(n_lanes: int):
                     W[k, j, b] += eta_w * d_w
                     S[k, j, b] = sigma_next(S[k, j, b], eta_sigma, a[b], d_sigma)
 
-    tag = sources_digest("rules.py")
+    tag = sources_digest("rules.py", "simd.py")
     for fn in (forward, update):
         fn.__qualname__ = f"{fn.__name__}_{n_lanes}_lanes_{tag}"
     return kernel(forward), kernel(update)

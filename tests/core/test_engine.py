@@ -235,13 +235,13 @@ def test_a_second_process_takes_the_trial_loop_from_the_disk_cache():
 
 def test_the_lane_kernels_cache_entries_are_named_after_the_sources_they_call():
     """numba's disk cache checks only a kernel's own file: forward and update (network.py)
-    built on an older rules.py or jit.py must not be loaded, so their names carry a digest
-    of those files, as the trial loop's carries one of its callees'."""
+    built on an older rules.py, simd.py or jit.py must not be loaded, so their names carry a
+    digest of those files, as the trial loop's carries one of its callees'."""
     from ssrl_ros.core.jit import sources_digest
     from ssrl_ros.core.network import lane_kernels
 
     forward, update = lane_kernels(3)
-    tag = sources_digest("rules.py")
+    tag = sources_digest("rules.py", "simd.py")
     for fn, name in ((forward, "forward"), (update, "update")):
         fn = getattr(fn, "py_func", fn)
         assert fn.__qualname__ == f"{name}_3_lanes_{tag}"
