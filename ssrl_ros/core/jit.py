@@ -3,16 +3,17 @@
 Every per-trial kernel is written once, as plain scalar Python, and compiled by numba when it is
 installed. Without numba the very same functions run as Python (correct, only slower), so the
 core has one implementation of each equation, shared by the batch engine and the ROS nodes.
+The one exception is `simd.py`: the lane kernels' synapse loops for more than one lane, as
+vector code, checked bit for bit against the scalar loops they stand for.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 from pathlib import Path
 from typing import Any, Callable
-
-import math
 
 try:  # pragma: no cover - which branch runs depends on the machine
     if os.environ.get("SSRL_DISABLE_JIT") == "1":
@@ -33,6 +34,16 @@ def kernel(fn: Callable[..., Any]) -> Callable[..., Any]:
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
+def kernel_after(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """`kernel`, for a function that calls kernels or intrinsics of other files (`names`, and
+    always this one): its name carries their digest, as the lane kernels' do, so that numba's
+    disk cache never hands out code compiled against an older callee."""
+    def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
+        fn.__qualname__ = f"{fn.__qualname__}_{sources_digest(*names)}"
+        return kernel(fn)
+    return decorate
+
+
 def sources_digest(*names: str) -> str:
     """A digest of these files of ssrl_ros/core and of this file (the compile flags). numba's
     disk cache checks only a kernel's own file, so a kernel that calls kernels of other files
@@ -47,7 +58,6 @@ def sources_digest(*names: str) -> str:
     return digest.hexdigest()[:12]
 
 
-
 ROUNDER = 6755399441055744.0  # 1.5 * 2^52: x + ROUNDER rounds x to an integer, |x| < 2^51
 _ROUNDER_BITS = 0x4338000000000000  # its bits; the integer k of t = k + ROUNDER is the difference
 
@@ -56,7 +66,8 @@ def _scale_by_pow2(p: float, t: float) -> float:
     """p * 2^k1 * 2^k2 where k = t - ROUNDER, k1 = floor(k / 2), k2 = k - k1 (see below)."""
     k = int(t - ROUNDER)
     k1 = k >> 1
-    return float(p) * math.ldexp(1.0, k1) * math.ldexp(1.0, k - k1)  # Python floats: inf, no warning
+    # as Python floats: an overflow gives inf without numpy's warning
+    return float(p) * math.ldexp(1.0, k1) * math.ldexp(1.0, k - k1)
 
 
 if HAVE_NUMBA and not numba.config.DISABLE_JIT:

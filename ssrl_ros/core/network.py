@@ -1,9 +1,10 @@
 """The stochastic-synapse network (SPEC §2, eqs. 1-3) and the single-network API.
 
 Shapes (SPEC §2 names): x in [0,1]^n, x~ = (x, 1), I = n + 1; V is I x H; y~ = (y, 1), K = H + 1;
-W, Sigma (S) and the noise z are K x J. The kernels below are the only implementation of the
-forward pass and the update; the batch engine loops them over trials, the learner node calls
-them once per message.
+W, Sigma (S) and the noise z are K x J. The kernels below are the implementation of the
+forward pass and the update (for more than one lane their synapse loops run as the vector code
+of `simd.py`, the same operations); the batch engine loops them over trials, the learner node
+calls them once per message.
 """
 
 from __future__ import annotations

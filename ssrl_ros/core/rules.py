@@ -3,7 +3,9 @@
 Rule names: SS/RS = sigma-update basis (SSRL eqs. 8/10, REINFORCE S eqs. 7/9); third letter =
 input factor y_k in the sigma update (i/n); fourth letter = input factor in the weight update
 (i/n). Each equation is one scalar function of one synapse kj, compiled with the network's
-kernels; `a` is the advantage r - r_hat.
+kernels; `a` is the advantage r - r_hat. For more than one lane, `simd.py` writes the same
+operations of eqs. 4-11 as vector code: a change here must be made there too (the lane tests
+compare the two bit for bit).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 from ..errors import ParameterError, UnknownRuleError
-from .jit import ROUNDER, kernel, scale_by_pow2
+from .jit import ROUNDER, kernel, kernel_after, scale_by_pow2
 
 RULE_NAMES = ("SSii", "SSin", "SSni", "SSnn", "RSii", "RSin", "RSni", "RSnn")
 DEFAULT_RULE = "SSin"
@@ -73,7 +75,7 @@ _LN2_HI = 6.93147180369123816490e-01  # ln 2 to 32 bits, so k * _LN2_HI is exact
 _LN2_LO = 1.90821492927058770002e-10  # ln 2 - _LN2_HI
 
 
-@kernel
+@kernel_after()  # it calls jit.py's scale_by_pow2
 def exp(x):
     """e^x in plain IEEE double arithmetic, within 1 ulp of the correctly rounded value (~90 %
     of results equal libm's). The logistic uses it instead of libm's exp for two reasons: the
@@ -105,7 +107,7 @@ def exp(x):
     return e if x == x else x
 
 
-@kernel
+@kernel_after()  # exp, compiled into it, calls jit.py
 def logistic(u, lam):
     """f(u) = 1 / (1 + exp(-lambda u))   (eq. 3), with the `exp` above."""
     return 1.0 / (1.0 + exp(-lam * u))

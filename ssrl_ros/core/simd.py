@@ -74,7 +74,8 @@ if HAVE_NUMBA and not numba.config.DISABLE_JIT:
             return ir.Constant(self.vec, None)
 
         def mask(self, i, ty):  # per lane: basis == SS (int64 codes), or a flag on (bool)
-            flags = self.load(i, ir.Constant(I64, 0), ir.VectorType(ty, self.n))
+            ptr = self.ptr(i, ir.Constant(I64, 0), ir.VectorType(ty, self.n))
+            flags = self.b.load(ptr, align=ty.width // 8)
             zero = ir.Constant(ir.VectorType(ty, self.n), None)
             return self.b.icmp_unsigned("==" if ty is I64 else "!=", flags, zero)
 
@@ -185,5 +186,6 @@ if HAVE_NUMBA and not numba.config.DISABLE_JIT:
                     v.store(builder.select(positive, s, v.zero()), 1, kj)
             return context.get_dummy_value()
 
-        return (types.void(W, S, eps, y, z, a, basis, sigma_input, weight_input, eta_w,
-                           eta_sigma, c_sigma, lanes), codegen)
+        f64 = types.float64  # integral hyper-parameters are converted, as in the scalar code
+        return (types.void(W, S, eps, y, z, a, basis, sigma_input, weight_input, f64, f64, f64,
+                           lanes), codegen)

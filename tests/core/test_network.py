@@ -97,8 +97,9 @@ def test_extra_state_is_saved_with_the_network(tmp_path):
 @pytest.mark.parametrize("n_lanes", [2, 3, 8])
 def test_lane_kernels_equal_the_single_network_kernel_lane_by_lane(n_lanes):
     """One trial of forward and update for n lanes (vector code with numba, simd.py) against
-    the 1-lane kernel (the scalar loops) on each lane's own state: bit for bit, with every rule
-    and with advantages large enough that eq. 11 clamps some sigmas to 0."""
+    the 1-lane kernel (the scalar loops) on each lane's own state: bit for bit, with every rule,
+    with advantages large enough that eq. 11 clamps some sigmas to 0, and with integral
+    hyper-parameters (HyperParameters takes ints)."""
     from ssrl_ros.core.network import lane_kernels, rule_lanes
     from ssrl_ros.core.rules import RULE_NAMES
 
@@ -112,7 +113,8 @@ def test_lane_kernels_equal_the_single_network_kernel_lane_by_lane(n_lanes):
     S = rng.uniform(0, 1, (n_k, n_out, n_lanes))
     S[0, :, 0] = 0.0  # a zero sigma stays zero
     a = rng.uniform(-3, 3, n_lanes)
-    hp = HyperParameters(eta_sigma=0.7, eta_w=0.3, c_sigma=0.8)
+    # eta_w and c_sigma integral: the vector code converts them as the scalar code does
+    hp = HyperParameters(eta_sigma=0.7, eta_w=1, c_sigma=1, eta_hidden=0.3)
 
     def trial(lanes, V, W, S, a, rules):
         forward, update = lane_kernels(lanes)

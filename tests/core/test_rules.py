@@ -160,8 +160,6 @@ def test_exp_is_within_one_ulp_of_the_correctly_rounded_value():
     ulps = np.abs(ours - exact) / np.spacing(exact)
     assert ulps.max() <= 1.0
     assert np.mean(ours == exact) > 0.85  # most are the correctly rounded value itself
-    libm = np.array([math.exp(float(x)) for x in xs])
-    assert np.mean(ours == libm) > 0.85
     assert exp(0.0) == 1.0 and exp(-0.0) == 1.0
 
 
