@@ -24,17 +24,12 @@ import numpy as np
 from ..errors import ParameterError
 from .datasets import (Dataset, PhaseLayout, PoseSample, dataset_from_poses, draw_poses,
                        generate_dataset, get_kind, get_layout)
-from .jit import kernel, sources_digest
+from .jit import kernel_after
 from .network import Parameters, init_parameters, lane_kernels, layer_sizes, rule_lanes
 from .robot import puma560
 from .rules import HyperParameters, RULE_NAMES, expected_reward_next, parse_rule
 from .seeding import generator, run_seeds
 from .task import from_unit, reward_eq12, to_unit
-
-
-def _run_trials_source_digest() -> str:
-    """The sources of the kernels `_run_trials` calls from other files (see trial_loop)."""
-    return sources_digest("network.py", "rules.py", "simd.py", "task.py")
 
 
 # Placeholders: trial_loop binds a lane count and its kernels to these names in the globals it
@@ -100,9 +95,10 @@ def trial_loop(n_lanes: int):
     namespace = dict(_run_trials.__globals__, _n_lanes=n_lanes, _forward=forward,
                      _update=update)
     fn = types.FunctionType(_run_trials.__code__, namespace, f"run_trials_{n_lanes}")
-    fn.__qualname__ = f"run_trials_{n_lanes}_lanes_{_run_trials_source_digest()}"
+    fn.__qualname__ = f"run_trials_{n_lanes}_lanes"
     fn.__doc__ = _run_trials.__doc__
-    return kernel(fn)
+    # named after its callees' sources too: numba's disk cache checks only this file
+    return kernel_after("network.py", "rules.py", "simd.py", "task.py")(fn)
 
 
 def lanes_of(params: Parameters, n_lanes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -36,8 +36,8 @@ def kernel(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 def kernel_after(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """`kernel`, for a function that calls kernels or intrinsics of other files (`names`, and
-    always this one): its name carries their digest, as the lane kernels' do, so that numba's
-    disk cache never hands out code compiled against an older callee."""
+    always this one): its name carries their digest, so that numba's disk cache (which checks
+    only the function's own file) never hands out code compiled against an older callee."""
     def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
         fn.__qualname__ = f"{fn.__qualname__}_{sources_digest(*names)}"
         return kernel(fn)

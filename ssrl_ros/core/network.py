@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataFileError, ParameterError
-from .jit import kernel, sources_digest
+from .jit import kernel, kernel_after
 from .rules import (HyperParameters, Rule, logistic, parse_rule, sigma_delta, sigma_next,
                     weight_delta, expected_reward_next)
 from .seeding import generator, run_seeds
@@ -135,22 +135,22 @@ def _compile_lane_kernels(n_lanes: int):
         if vector_lanes:  # the loop below as vector code (simd.py), the same bits
             update_synapses_simd(W, S, eps, y, z, a, basis, sigma_input, weight_input, eta_w,
                                  eta_sigma, c_sigma, n_lanes)
-            return
-        for k in range(n_k):
-            for j in range(n_out):
-                zkj = z[k, j]
-                for b in range(n_lanes):
-                    yk = y[k, b]
-                    d_w = weight_delta(a[b], yk, eps[k, j, b], weight_input[b])
-                    d_sigma = sigma_delta(S[k, j, b], zkj, yk, basis[b], sigma_input[b],
-                                          c_sigma)
-                    W[k, j, b] += eta_w * d_w
-                    S[k, j, b] = sigma_next(S[k, j, b], eta_sigma, a[b], d_sigma)
+        else:
+            for k in range(n_k):
+                for j in range(n_out):
+                    zkj = z[k, j]
+                    for b in range(n_lanes):
+                        yk = y[k, b]
+                        d_w = weight_delta(a[b], yk, eps[k, j, b], weight_input[b])
+                        d_sigma = sigma_delta(S[k, j, b], zkj, yk, basis[b], sigma_input[b],
+                                              c_sigma)
+                        W[k, j, b] += eta_w * d_w
+                        S[k, j, b] = sigma_next(S[k, j, b], eta_sigma, a[b], d_sigma)
 
-    tag = sources_digest("rules.py", "simd.py")
     for fn in (forward, update):
-        fn.__qualname__ = f"{fn.__name__}_{n_lanes}_lanes_{tag}"
-    return kernel(forward), kernel(update)
+        fn.__qualname__ = f"{fn.__name__}_{n_lanes}_lanes"
+    after_callees = kernel_after("rules.py", "simd.py")
+    return after_callees(forward), after_callees(update)
 
 
 @functools.lru_cache(maxsize=None)

@@ -73,6 +73,19 @@ if HAVE_NUMBA and not numba.config.DISABLE_JIT:
         def zero(self):
             return ir.Constant(self.vec, None)
 
+        def sums_over_k(self, out, y, n_k, n_out, factor):
+            """out[j] = the sum over k, in order, of y~_k factor(kj), for every j: the sums
+            over the synapses into output j that eq. 2 and update's e_j take."""
+            with cgutils.for_range(self.b, n_out) as j_loop:
+                self.store(self.zero(), out, j_loop.index)
+            with cgutils.for_range(self.b, n_k) as k_loop:
+                y_k = self.load(y, k_loop.index)
+                with cgutils.for_range(self.b, n_out) as j_loop:
+                    j = j_loop.index
+                    term = self.b.fmul(y_k, factor(self.b.add(self.b.mul(k_loop.index, n_out),
+                                                              j)))
+                    self.store(self.b.fadd(self.load(out, j), term), out, j)
+
         def mask(self, i, ty):  # per lane: basis == SS (int64 codes), or a flag on (bool)
             ptr = self.ptr(i, ir.Constant(I64, 0), ir.VectorType(ty, self.n))
             flags = self.b.load(ptr, align=ty.width // 8)
@@ -91,18 +104,12 @@ if HAVE_NUMBA and not numba.config.DISABLE_JIT:
         def codegen(context, builder, signature, args):
             v = _Lanes(context, builder, signature, args, n_lanes, 6)
             n_k, n_out = v.shape(0)[:2]
-            with cgutils.for_range(builder, n_out) as j_loop:
-                v.store(v.zero(), 5, j_loop.index)
-            with cgutils.for_range(builder, n_k) as k_loop:
-                k = k_loop.index
-                y_k = v.load(3, k)
-                with cgutils.for_range(builder, n_out) as j_loop:
-                    j = j_loop.index
-                    kj = builder.add(builder.mul(k, n_out), j)
-                    e = builder.fmul(v.load(1, kj), v.splat(v.scalar(2, kj)))
-                    v.store(e, 4, kj)
-                    term = builder.fmul(y_k, builder.fadd(v.load(0, kj), e))
-                    v.store(builder.fadd(v.load(5, j), term), 5, j)
+
+            def w_plus_eps(kj):  # stores eps_kj = sigma_kj z_kj on the way
+                e = builder.fmul(v.load(1, kj), v.splat(v.scalar(2, kj)))
+                v.store(e, 4, kj)
+                return builder.fadd(v.load(0, kj), e)
+            v.sums_over_k(5, 3, n_k, n_out, w_plus_eps)
             return context.get_dummy_value()
 
         return types.void(W, S, z, y, eps, o, lanes), codegen
@@ -119,16 +126,7 @@ if HAVE_NUMBA and not numba.config.DISABLE_JIT:
         def codegen(context, builder, signature, args):
             v = _Lanes(context, builder, signature, args, n_lanes, 6)
             n_k, n_out = v.shape(0)[:2]
-            with cgutils.for_range(builder, n_out) as j_loop:
-                v.store(v.zero(), 4, j_loop.index)
-            with cgutils.for_range(builder, n_k) as k_loop:
-                k = k_loop.index
-                y_k = v.load(2, k)
-                with cgutils.for_range(builder, n_out) as j_loop:
-                    j = j_loop.index
-                    kj = builder.add(builder.mul(k, n_out), j)
-                    term = builder.fmul(y_k, v.load(1, kj))
-                    v.store(builder.fadd(v.load(4, j), term), 4, j)
+            v.sums_over_k(4, 2, n_k, n_out, lambda kj: v.load(1, kj))
             a_ = v.load(3, ir.Constant(I64, 0))
             k_float = v.splat(builder.sitofp(n_k, F64))
             with cgutils.for_range(builder, n_out) as j_loop:
