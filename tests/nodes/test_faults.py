@@ -250,9 +250,12 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
     probe.spin_until(lambda: int(probe.get("target_publisher", "resends", 0)) >= 2, 30,
                      "re-sends")
     assert int(probe.get("target_publisher", "trial")) < trials
-    # every reward reached the learner once: an unmatched one is a reward of a re-send it answered
-    assert (int(probe.get("learner", "dropped_reward_unmatched", 0))
-            <= int(probe.get("learner", "answered_resends", 0)))
+    # every reward reached the learner once: an unmatched one is the reward of an action it
+    # sent again, for a re-sent target or to ask again for a reward slow to come (the relay
+    # under load can take longer than REASK_S)
+    asked_again = (int(probe.get("learner", "answered_resends", 0))
+                   + int(probe.get("learner", "reward_requests", 0)))
+    assert int(probe.get("learner", "dropped_reward_unmatched", 0)) <= asked_again
     tp = interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args, topics)
     assert int(probe.get("learner", "dropped_abandoned_action", 0)) == 0
     assert "re-sent on resume got reward" not in tp.text()
