@@ -24,7 +24,6 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-scikit-posthocs-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
@@ -33,6 +32,7 @@
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-scikit-posthocs-pip</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>ruff-pip</test_depend>
   <test_depend>python3-yourdfpy-pip</test_depend>

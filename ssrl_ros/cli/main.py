@@ -153,7 +153,10 @@ def _experiment_config(args: argparse.Namespace):
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
+    import threading
+
     from ..core.engine import ERROR_EVERY, config_summary, run_experiment
+    from ..report.render import preload
     from ..report.results import Results, save_results, stored
 
     cfg = _experiment_config(args)
@@ -166,10 +169,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     print(f"ssrl experiment: {config_summary(cfg)} -> {out}", file=sys.stderr)
     t0 = time.monotonic()
     errors: dict = {}
+    loading = threading.Thread(target=preload, daemon=True)  # while this thread only waits
+    loading.start()
     with progress_bar(cfg.work, unit="network-trials", quiet=args.quiet) as bar:
         rewards = run_experiment(cfg, progress=lambda kind, rule, n: bar.update(n),
                                  workers=args.workers, errors=errors)
     wall = time.monotonic() - t0
+    loading.join()  # before the report forks
     for kind in rewards:  # what rewards.npz keeps, one kind at a time (memory)
         rewards[kind] = stored(rewards[kind])
     meta = {"version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

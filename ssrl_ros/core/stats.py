@@ -2,7 +2,10 @@
 
 - `quade_test`: Quade's omnibus test (Quade 1979; Conover 1999, pp. 373-380). No maintained
   Python library has it, so it is implemented here and checked against Conover's worked example.
-- `quade_posthoc`: pairwise p-values, scikit-posthocs' `posthoc_quade` (t distribution).
+- `quade_posthoc`: its pairwise p-values (t distribution), as scikit-posthocs' `posthoc_quade`;
+  `midranks` and `kendall_tau`, as scipy.stats' `rankdata` and `kendalltau`. They are a few
+  lines each, and importing those libraries took 2.5 s of the report's 3 (the tests compare
+  them with the libraries).
 - `randomized_anova`: a permutation (randomised) one-way repeated-measures ANOVA, permuting the
   rule labels within each run: what `scipy.stats.permutation_test(...,
   permutation_type="samples")` computes, with the resamples' shuffles in one compiled loop
@@ -21,7 +24,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy import stats as sps
 
 from ..errors import ParameterError
 from .jit import kernel
@@ -44,20 +46,44 @@ def _blocks(data: np.ndarray) -> np.ndarray:
     return data
 
 
-def quade_test(data: np.ndarray) -> QuadeResult:
-    """Quade's test on a (b blocks x k treatments) table.
+def midranks(values: np.ndarray) -> np.ndarray:
+    """Ranks 1..n along the last axis, tied values sharing their mean rank: scipy.stats'
+    `rankdata` (method 'average'), which costs the report a second to import."""
+    v = np.asarray(values, dtype=np.float64)
+    order = np.argsort(v, axis=-1, kind="stable")
+    ordered = np.take_along_axis(v, order, axis=-1)
+    n = v.shape[-1]
+    # per position in sorted order: the first and the last position of its run of ties
+    positions = np.broadcast_to(np.arange(n), v.shape)
+    starts = np.ones(v.shape, dtype=bool)
+    starts[..., 1:] = ordered[..., 1:] != ordered[..., :-1]
+    ends = np.ones(v.shape, dtype=bool)
+    ends[..., :-1] = starts[..., 1:]
+    first = np.maximum.accumulate(np.where(starts, positions, 0), axis=-1)
+    last = np.minimum.accumulate(np.where(ends, positions, n)[..., ::-1], axis=-1)[..., ::-1]
+    mean_rank = (first + last) / 2.0 + 1.0
+    ranks = np.empty_like(v)
+    np.put_along_axis(ranks, order, mean_rank, axis=-1)
+    return ranks
 
-    R_ij: rank within block i (mid-ranks for ties); Q_i: rank of block i's range;
-    S_ij = Q_i (R_ij - (k + 1)/2); A = sum S_ij^2; B = (1/b) sum_j S_j^2;
-    F = (b - 1) B / (A - B) ~ F(k - 1, (b - 1)(k - 1)).
-    """
+
+def _quade_scores(y: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """S_ij = Q_i (R_ij - (k + 1)/2) of a (b x k) table, with A = sum S_ij^2 and
+    B = (1/b) sum_j S_j^2. R_ij: rank within block i; Q_i: rank of block i's range."""
+    b, k = y.shape
+    q = midranks(y.max(axis=1) - y.min(axis=1))
+    s = q[:, None] * (midranks(y) - (k + 1) / 2.0)
+    return s, float(np.sum(s**2)), float(np.sum(s.sum(axis=0) ** 2) / b)
+
+
+def quade_test(data: np.ndarray) -> QuadeResult:
+    """Quade's test on a (b blocks x k treatments) table:
+    F = (b - 1) B / (A - B) ~ F(k - 1, (b - 1)(k - 1)) (see `_quade_scores`)."""
+    from scipy.special import fdtrc  # F's survival function, as scipy.stats.f.sf computes it
+
     y = _blocks(data)
     b, k = y.shape
-    ranks = sps.rankdata(y, axis=1)
-    q = sps.rankdata(y.max(axis=1) - y.min(axis=1))
-    s = q[:, None] * (ranks - (k + 1) / 2.0)
-    a_total = float(np.sum(s**2))
-    b_treat = float(np.sum(s.sum(axis=0) ** 2) / b)
+    _, a_total, b_treat = _quade_scores(y)
     df_num, df_den = k - 1, (b - 1) * (k - 1)
     if a_total == 0.0:  # every block constant: no evidence of any difference
         return QuadeResult(float("nan"), df_num, df_den, 1.0)
@@ -66,16 +92,36 @@ def quade_test(data: np.ndarray) -> QuadeResult:
         return QuadeResult(float("inf"), df_num, df_den,
                            float(math.exp(-(b - 1) * math.lgamma(k + 1))))
     f = (b - 1) * b_treat / (a_total - b_treat)
-    return QuadeResult(float(f), df_num, df_den, float(sps.f.sf(f, df_num, df_den)))
+    return QuadeResult(float(f), df_num, df_den, float(fdtrc(df_num, df_den, f)))
 
 
 def quade_posthoc(data: np.ndarray) -> np.ndarray:
-    """Pairwise Quade p-values (k x k), scikit-posthocs `posthoc_quade`, no adjustment (a
-    protected test: read only after a significant omnibus test)."""
-    import scikit_posthocs as sp
+    """Pairwise Quade p-values (k x k; Conover 1999, p. 374), no adjustment (a protected test:
+    read only after a significant omnibus test): |S_i - S_j| / sqrt(2 b (A - B) / ((b - 1)
+    (k - 1))) against Student's t with (b - 1)(k - 1) degrees of freedom, two-sided. What
+    scikit-posthocs' `posthoc_quade(dist="t")` computes (the tests compare the two), without
+    its second and a half of importing pandas."""
+    from scipy.special import stdtr  # Student's t distribution function
 
     y = _blocks(data)
-    return np.asarray(sp.posthoc_quade(y, dist="t"), dtype=np.float64)
+    b, k = y.shape
+    s, a_total, b_treat = _quade_scores(y)
+    totals = s.sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # A = B: every block ranks alike
+        t = np.abs(totals[:, None] - totals[None, :]) / np.sqrt(
+            2.0 * b * (a_total - b_treat) / ((b - 1.0) * (k - 1.0)))
+    p = 2.0 * stdtr((b - 1) * (k - 1), -t)
+    np.fill_diagonal(p, 1.0)
+    return p
+
+
+def kendall_tau(x: Sequence[float], y: Sequence[float]) -> float:
+    """Kendall's tau-b of two paired samples (ties counted as scipy.stats.kendalltau counts
+    them): the sum over pairs of sign(x_i - x_j) sign(y_i - y_j), over the square root of the
+    pairs not tied in x times those not tied in y."""
+    sx = np.sign(np.subtract.outer(np.asarray(x, float), np.asarray(x, float)))
+    sy = np.sign(np.subtract.outer(np.asarray(y, float), np.asarray(y, float)))
+    return float(np.sum(sx * sy) / math.sqrt(np.sum(sx * sx) * np.sum(sy * sy)))
 
 
 def _rm_anova_f(*samples: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -149,6 +195,8 @@ def _shuffled_spreads_at_least(y, draws, threshold):
 def paired_wilcoxon(a: np.ndarray, b: np.ndarray) -> float:
     """Two-sided p of the Wilcoxon signed-rank test of a - b (paired samples); 1 where every
     difference is 0 and NaN for fewer than 2 pairs (no test)."""
+    from scipy import stats as sps
+
     d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
     if d.ndim != 1:
         raise ParameterError(f"need two paired 1-d samples, got shape {d.shape}")

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.rules import PAPER_RULES
+from ..core.stats import kendall_tau
 
 PAPER_RANKING = "SSin > SSnn > SSii > SSni >= RSin > RSii > RSnn > RSni"
 
@@ -62,8 +63,6 @@ def fit_to_paper(rows, tolerance: float = 1.5) -> Fit | None:
     mean |difference| and the cells within `tolerance` points over every cell both have, and
     per kind with all eight rules Kendall's tau between the two post-change rankings. None if
     no cell is the paper's."""
-    from scipy.stats import kendalltau
-
     paper = paper_table2()
     ours = {(r.kind, r.rule, r.segment): 100 * r.mean for r in rows}
     diffs = [abs(ours[c] - paper[c][0]) for c in ours if c in paper]
@@ -73,6 +72,5 @@ def fit_to_paper(rows, tolerance: float = 1.5) -> Fit | None:
     for kind in dict.fromkeys(r.kind for r in rows):
         cells = [(kind, rule, "post_change_last10") for rule in PAPER_RULES]
         if all(c in ours and c in paper for c in cells):
-            tau[kind] = float(kendalltau([ours[c] for c in cells],
-                                         [paper[c][0] for c in cells])[0])
+            tau[kind] = kendall_tau([ours[c] for c in cells], [paper[c][0] for c in cells])
     return Fit(float(np.mean(diffs)), int(sum(d <= tolerance for d in diffs)), len(diffs), tau)

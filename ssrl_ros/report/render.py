@@ -12,12 +12,16 @@ stay outside the rules' tests and ranking.
 from __future__ import annotations
 
 import csv
+import multiprocessing
+import signal
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
 from ..core import stats
+from ..errors import SsrlError
 from .paper import PAPER_RANKING, fit_to_paper, paper_table2
 from .results import (
     CSV_COLUMNS,
@@ -234,6 +238,31 @@ def write_fig3(path: Path, res: Results) -> None:
     plt.close(fig)
 
 
+def box_plot(ax, data: list[np.ndarray], positions: list[float], colors: list,
+             width: float = 0.7) -> None:
+    """Box plots of `data` at `positions`, as matplotlib's `boxplot` computes them (quartiles,
+    whiskers to the last datum within 1.5 IQR, the rest as fliers), drawn as a handful of
+    collections: `boxplot` makes six artists a box, and the 144 boxes of Fig. 2 took half its
+    time."""
+    from matplotlib.cbook import boxplot_stats
+
+    st = boxplot_stats(data)
+    x = np.asarray(positions, dtype=np.float64)
+    q1, q3, med, lo, hi = (np.array([b[f] for b in st]) for f in ("q1", "q3", "med", "whislo",
+                                                                    "whishi"))
+    ax.bar(x, q3 - q1, width, bottom=q1, color=colors, alpha=0.6, edgecolor="k",
+           linewidth=0.8)
+    ax.vlines(np.concatenate([x, x]), np.concatenate([lo, q3]), np.concatenate([q1, hi]),
+              colors="k", linewidth=0.8)
+    ax.hlines(np.concatenate([lo, hi]), *np.tile([x - width / 4, x + width / 4], 2),
+              colors="k", linewidth=0.8)
+    ax.hlines(med, x - width / 2, x + width / 2, colors="C1", linewidth=1.2)
+    counts = [len(b["fliers"]) for b in st]
+    if sum(counts):
+        ax.plot(np.repeat(x, counts), np.concatenate([b["fliers"] for b in st]), "o",
+                markersize=2, markerfacecolor="none", markeredgecolor="k", linewidth=0)
+
+
 def write_fig2(path: Path, res: Results) -> None:
     """Box plots of the per-run mean reward per segment, one panel per kind."""
     names = res.rules + [res.baseline_label(b) for b in res.baselines]
@@ -252,11 +281,7 @@ def write_fig2(path: Path, res: Results) -> None:
                 data.append(extra[i][name][0])
                 pos.append(s * (n + 1) + len(res.rules) + i)
                 colors.append(_baseline_style(res, b)["color"])
-        bp = ax.boxplot(data, positions=pos, widths=0.7, patch_artist=True, showfliers=True,
-                        flierprops={"markersize": 2})
-        for patch, c in zip(bp["boxes"], colors):
-            patch.set_facecolor(c)
-            patch.set_alpha(0.6)
+        box_plot(ax, data, pos, colors)
         ax.set_xticks([s * (n + 1) + (n - 1) / 2 for s in range(len(SEGMENTS))])
         ax.set_xticklabels(["entire", "pre-change last 10%", "post-change last 10%"])
         ax.set_title(kind)
@@ -280,7 +305,7 @@ def write_stats(path: Path, res: Results, n_resamples: int = 9999,
     lines = ["# Significance tests", "",
              f"Blocks = runs ({runs}), treatments = rules ({len(rules)}); data = per-run mean "
              "reward of each segment. Quade omnibus test (F approximation), pairwise Quade "
-             "post-hoc p-values (scikit-posthocs, t distribution, unadjusted), randomised "
+             "post-hoc p-values (Conover's t statistic, unadjusted), randomised "
              f"repeated-measures ANOVA ({n_resamples} permutations of the rule labels within "
              "runs; 0: not run). Ranking: descending mean; '>' the post-hoc test "
              "separates the neighbours at p < 0.05, '~' it does not.", ""]
@@ -355,7 +380,67 @@ def _baseline_comparison(res: Results) -> list[str]:
     return lines
 
 
-REPORT_FILES = ("table2.csv", "table2.md", "fig1.png", "fig2.png", "fig3.png", "stats.md")
+FIGURES = {"fig1.png": write_fig1, "fig2.png": write_fig2, "fig3.png": write_fig3}
+REPORT_FILES = ("table2.csv", "table2.md", *FIGURES, "stats.md")
+
+
+def preload() -> None:
+    """Import what the report draws and tests with, and load the ANOVA's compiled kernel:
+    `ssrl experiment` does this while the engine runs (its main thread only waits)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.special  # noqa: F401
+
+    stats.randomized_anova(np.arange(4.0).reshape(2, 2), 1)
+
+
+def write_figures(out: Path, res: Results) -> None:
+    for name, write in FIGURES.items():
+        write(out / name, res)
+
+
+def _figures_in_child(out: Path, res: Results, conn) -> None:
+    """A forked process's work: the figures, then None or the exception down `conn`."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the parent's to handle
+    try:
+        write_figures(out, res)
+        conn.send(None)
+    except Exception as exc:  # noqa: BLE001 - the parent raises it
+        conn.send(exc)
+
+
+@contextmanager
+def figures_alongside(out: Path, res: Results) -> Iterator[None]:
+    """The figures drawn in a forked process while the body runs (it shares `res` with this
+    one; nothing is pickled): on two cores the report takes the longer of the figures and the
+    tests, not their sum. Where there is no fork, drawn here after the body."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        yield
+        write_figures(out, res)
+        return
+    fork = multiprocessing.get_context("fork")
+    receive, send = fork.Pipe(duplex=False)
+    child = fork.Process(target=_figures_in_child, args=(out, res, send), daemon=True)
+    child.start()
+    send.close()  # the child's end: a child that dies makes recv() raise EOFError
+    try:
+        yield
+        try:
+            failure = receive.recv()
+        except EOFError:
+            child.join()
+            failure = SsrlError(f"the process drawing the figures in {out} ended without "
+                                f"drawing them (exit code {child.exitcode})")
+    except BaseException:
+        child.terminate()
+        raise
+    finally:
+        child.join()
+        receive.close()
+    if failure is not None:
+        raise failure
 
 
 def write_report(out: Path, res: Results, n_resamples: int = 9999) -> list[Row]:
@@ -365,8 +450,6 @@ def write_report(out: Path, res: Results, n_resamples: int = 9999) -> list[Row]:
     rows = table2(res)
     write_table2_csv(out / "table2.csv", rows)
     write_table2_md(out / "table2.md", rows, res)
-    write_fig1(out / "fig1.png", res)
-    write_fig2(out / "fig2.png", res)
-    write_fig3(out / "fig3.png", res)
-    write_stats(out / "stats.md", res, n_resamples=n_resamples)
+    with figures_alongside(out, res):
+        write_stats(out / "stats.md", res, n_resamples=n_resamples)
     return rows

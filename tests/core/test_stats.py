@@ -52,6 +52,44 @@ def test_posthoc_and_ranking():
     assert text.startswith("E") and text.split()[-1] == "B"
 
 
+def test_midranks_are_scipys_rankdata():
+    from scipy import stats as sps
+
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        shape = (int(rng.integers(1, 9)), int(rng.integers(1, 9)))
+        table = rng.integers(0, 4, size=shape).astype(float)  # many ties
+        assert np.array_equal(stats.midranks(table), sps.rankdata(table, axis=1))
+        assert np.array_equal(stats.midranks(table[0]), sps.rankdata(table[0]))
+    assert stats.midranks([3.0, 1.0, 3.0, 2.0]).tolist() == [3.5, 1.0, 3.5, 2.0]
+
+
+def test_quade_posthoc_is_scikit_posthocs():
+    """Bit for bit, on tables with and without ties."""
+    import scikit_posthocs as sp
+
+    rng = np.random.default_rng(3)
+    tables = [CONOVER.astype(float)]
+    for _ in range(100):
+        t = rng.normal(size=(int(rng.integers(2, 30)), int(rng.integers(2, 9))))
+        tables.append(np.round(t, 1) if rng.random() < 0.4 else t)
+    for t in tables:
+        assert np.array_equal(stats.quade_posthoc(t),
+                              np.asarray(sp.posthoc_quade(t, dist="t"), dtype=np.float64))
+
+
+def test_kendall_tau_is_scipys_tau_b():
+    from scipy import stats as sps
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        x, y = rng.integers(0, 4, 8), rng.integers(0, 4, 8)
+        if len(set(x)) > 1 and len(set(y)) > 1:  # scipy: NaN for a constant sample
+            assert stats.kendall_tau(x, y) == pytest.approx(sps.kendalltau(x, y)[0],
+                                                            abs=1e-12)
+    assert stats.kendall_tau([1, 2, 3], [3, 2, 1]) == -1.0
+
+
 def test_randomized_anova():
     rng = np.random.default_rng(1)
     strong = rng.normal(size=(30, 3)) + np.array([0.0, 0.0, 2.0])
