@@ -371,8 +371,10 @@ def timed_cli(*args: str) -> tuple[float, float]:
             "subprocess.run([sys.executable, '-m', 'ssrl_ros', *sys.argv[1:]], check=True)\n"
             "print(time.perf_counter() - t, "
             "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    env = {k: v for k, v in ENV.items() if k != "PYTHONDONTWRITEBYTECODE"}  # as installed:
+    # with the modules' bytecode cached (compiling the sources again costs a second)
     out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
-                         check=True, env=ENV).stdout.split()
+                         check=True, env=env).stdout.split()
     return float(out[-2]), float(out[-1]) / 1024
 
 
