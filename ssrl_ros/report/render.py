@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import multiprocessing
 import signal
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
@@ -123,10 +124,16 @@ def write_table2_md(path: Path, rows: list[Row], res: Results) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+_PALETTE = {"SSii": "#1f77b4", "SSin": "#d62728", "SSni": "#2ca02c", "SSnn": "#ff7f0e",
+            "RSii": "#9467bd", "RSin": "#8c564b", "RSni": "#7f7f7f", "RSnn": "#17becf"}
+_MORE_COLORS = ("#bcbd22", "#e377c2", "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173")
+
+
 def _rule_style(rule: str) -> dict:
-    palette = {"SSii": "#1f77b4", "SSin": "#d62728", "SSni": "#2ca02c", "SSnn": "#ff7f0e",
-               "RSii": "#9467bd", "RSin": "#8c564b", "RSni": "#7f7f7f", "RSnn": "#17becf"}
-    return {"color": palette.get(rule), "linestyle": "-" if rule.startswith("SS") else "--",
+    """The paper's rules in fixed colours; a registered rule in one of a few more, the same
+    in every figure (chosen by its name)."""
+    color = _PALETTE.get(rule) or _MORE_COLORS[zlib.crc32(rule.encode()) % len(_MORE_COLORS)]
+    return {"color": color, "linestyle": "-" if rule.startswith("SS") else "--",
             "linewidth": 1.1}
 
 

@@ -47,7 +47,7 @@ def test_box_plot_draws_matplotlibs_statistics():
 
 def small_results(trials: int = 40, runs: int = 3) -> Results:
     rng = np.random.default_rng(1)
-    rules = ["SSin", "RSnn"]
+    rules = ["SSin", "XSin"]  # a registered rule besides the paper's: a colour of its own
     rewards = {k: rng.random((2, runs, trials), dtype=np.float32) for k in ("3x3", "6x6")}
     errors = {k: rng.random((2, runs, trials // 4), dtype=np.float32) for k in rewards}
     return Results(rewards, rules, {}, {"error_every": 4}, errors)
