@@ -85,7 +85,7 @@ def write_table2_md(path: Path, rows: list[Row], res: Results) -> None:
             cells = []
             for rule in names:
                 r = by[(kind, rule, seg)]
-                txt = f"{100 * r.mean:.1f} ± {100 * r.sd:.1f}"
+                txt = f"{100 * r.mean:.1f}" + (f" ± {100 * r.sd:.1f}" if r.runs > 1 else "")
                 cells.append(f"*{txt}*" if r.baseline else f"**{txt}**" if r.mean == best
                              else txt)
             lines.append(f"| {SEGMENT_TITLES[seg]} | {kind} | " + " | ".join(cells) + " |")
@@ -97,8 +97,9 @@ def write_table2_md(path: Path, rows: list[Row], res: Results) -> None:
         for seg in SEGMENTS:
             for kind in res.kinds:
                 errs = [by[(kind, rule, seg)].error_mm for rule in res.rules]
-                cells = [f"**{e:.0f}**" if e == min(errs) else f"{e:.0f}" for e in errs]
-                cells += [f"*{by[(kind, b, seg)].error_mm:.0f}*" for b in res.baselines]
+                best = min((e for e in errs if not np.isnan(e)), default=None)
+                cells = [_mm(e, "**" if e == best else "") for e in errs]
+                cells += [_mm(by[(kind, b, seg)].error_mm, "*") for b in res.baselines]
                 lines.append(f"| {SEGMENT_TITLES[seg]} | {kind} | " + " | ".join(cells) + " |")
     common = [k for k in res.kinds if any((k, r, s) in paper for r in res.rules for s in SEGMENTS)]
     if common:
@@ -127,6 +128,12 @@ def write_table2_md(path: Path, rows: list[Row], res: Results) -> None:
 _PALETTE = {"SSii": "#1f77b4", "SSin": "#d62728", "SSni": "#2ca02c", "SSnn": "#ff7f0e",
             "RSii": "#9467bd", "RSin": "#8c564b", "RSni": "#7f7f7f", "RSnn": "#17becf"}
 _MORE_COLORS = ("#bcbd22", "#e377c2", "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173")
+
+
+def _mm(error_mm: float, mark: str = "") -> str:
+    """A position error cell; NaN (no sampled trial in a segment shorter than the sampling
+    interval) as a dash."""
+    return "—" if np.isnan(error_mm) else f"{mark}{error_mm:.0f}{mark}"
 
 
 def _rule_style(rule: str) -> dict:

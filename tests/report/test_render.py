@@ -91,3 +91,14 @@ def test_an_interrupt_ends_the_child(tmp_path, monkeypatch):
                 time.sleep(0.01)
             raise KeyboardInterrupt
     assert time.monotonic() - t0 < 10  # terminated, not waited for
+
+
+def test_table2_md_of_one_run_gives_no_sd(tmp_path):
+    """An sd needs two runs: a one-run cell is its mean alone, not '± nan'."""
+    res = small_results(runs=1)
+    render.write_table2_md(tmp_path / "t.md", render.table2(res), res)
+    text = (tmp_path / "t.md").read_text()
+    assert "nan" not in text and "±" not in text
+    res = small_results(runs=2)
+    render.write_table2_md(tmp_path / "t.md", render.table2(res), res)
+    assert "±" in (tmp_path / "t.md").read_text()
