@@ -68,6 +68,21 @@ def test_report_re_renders_from_rewards(experiment_dir):
         assert (experiment_dir / name).exists()
 
 
+def test_a_report_file_that_cannot_be_written_is_one_line(experiment_dir, tmp_path, capsys):
+    """fig1.png is drawn in a forked process: its error still reaches the command's line."""
+    import shutil
+
+    folder = tmp_path / "copy"
+    shutil.copytree(experiment_dir, folder)
+    for name in ("fig1.png", "stats.md"):
+        (folder / name).unlink()
+        (folder / name).mkdir()  # a folder where the file goes
+        assert main(["report", str(folder), "--permutations", "0", "--quiet"]) == 1
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("ssrl: error: ") and name in err and len(err.splitlines()) == 1
+        (folder / name).rmdir()
+
+
 def test_experiment_reproduces_itself(experiment_dir, tmp_path):
     cfg = json.loads((experiment_dir / "config.json").read_text())
     out = tmp_path / "again"
