@@ -418,6 +418,7 @@ def write_figures(out: Path, res: Results) -> None:
 def _figures_in_child(out: Path, res: Results, conn) -> None:
     """A forked process's work: the figures, then None or the exception down `conn`."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the parent's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not a handler inherited (rclpy installs one)
     try:
         write_figures(out, res)
         conn.send(None)
@@ -448,7 +449,7 @@ def figures_alongside(out: Path, res: Results) -> Iterator[None]:
             failure = SsrlError(f"the process drawing the figures in {out} ended without "
                                 f"drawing them (exit code {child.exitcode})")
     except BaseException:
-        child.terminate()
+        child.kill()  # half a figure is no loss: the report stops here
         raise
     finally:
         child.join()
