@@ -7,6 +7,10 @@ import sys
 
 from tqdm import tqdm
 
+# no monitor thread (it would outlive the bars, and `ssrl report` forks): the bars are updated
+# often enough to redraw themselves
+tqdm.monitor_interval = 0
+
 
 def progress_bar(total: int | None, unit: str, quiet: bool = False) -> tqdm:
     """A bar over `total` units (None: not known yet; set `bar.total` when it is); counts in

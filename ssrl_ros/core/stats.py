@@ -48,7 +48,8 @@ def _blocks(data: np.ndarray) -> np.ndarray:
 
 def midranks(values: np.ndarray) -> np.ndarray:
     """Ranks 1..n along the last axis, tied values sharing their mean rank: scipy.stats'
-    `rankdata` (method 'average'), which costs the report a second to import."""
+    `rankdata` (method 'average'; for finite values: NaN is not ranked apart), which costs the
+    report a second to import."""
     v = np.asarray(values, dtype=np.float64)
     order = np.argsort(v, axis=-1, kind="stable")
     ordered = np.take_along_axis(v, order, axis=-1)
@@ -107,7 +108,7 @@ def quade_posthoc(data: np.ndarray) -> np.ndarray:
     b, k = y.shape
     s, a_total, b_treat = _quade_scores(y)
     totals = s.sum(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):  # A = B: every block ranks alike
+    with np.errstate(divide="ignore", invalid="ignore"):  # A = B: as scikit-posthocs, 0 or NaN
         t = np.abs(totals[:, None] - totals[None, :]) / np.sqrt(
             2.0 * b * (a_total - b_treat) / ((b - 1.0) * (k - 1.0)))
     p = 2.0 * stdtr((b - 1) * (k - 1), -t)
@@ -118,10 +119,11 @@ def quade_posthoc(data: np.ndarray) -> np.ndarray:
 def kendall_tau(x: Sequence[float], y: Sequence[float]) -> float:
     """Kendall's tau-b of two paired samples (ties counted as scipy.stats.kendalltau counts
     them): the sum over pairs of sign(x_i - x_j) sign(y_i - y_j), over the square root of the
-    pairs not tied in x times those not tied in y."""
+    pairs not tied in x times those not tied in y; NaN if either sample is constant."""
     sx = np.sign(np.subtract.outer(np.asarray(x, float), np.asarray(x, float)))
     sy = np.sign(np.subtract.outer(np.asarray(y, float), np.asarray(y, float)))
-    return float(np.sum(sx * sy) / math.sqrt(np.sum(sx * sx) * np.sum(sy * sy)))
+    pairs = float(np.sum(sx * sx) * np.sum(sy * sy))
+    return float(np.sum(sx * sy) / math.sqrt(pairs)) if pairs else float("nan")  # a constant
 
 
 def _rm_anova_f(*samples: np.ndarray, axis: int = -1) -> np.ndarray:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import csv
 import multiprocessing
 import signal
+import traceback
+import warnings
 import zlib
 from contextlib import contextmanager
 from pathlib import Path
@@ -264,17 +266,20 @@ def box_plot(ax, data: list[np.ndarray], positions: list[float], colors: list,
     x = np.asarray(positions, dtype=np.float64)
     q1, q3, med, lo, hi = (np.array([b[f] for b in st]) for f in ("q1", "q3", "med", "whislo",
                                                                     "whishi"))
-    ax.bar(x, q3 - q1, width, bottom=q1, color=colors, alpha=0.6, edgecolor="k",
-           linewidth=0.8)
+    boxes = ax.bar(x, q3 - q1, width, bottom=q1, color=colors, alpha=0.6, edgecolor="k",
+                   linewidth=1.0, zorder=2)  # above the grid, as boxplot's
+    for box in boxes:
+        box.sticky_edges.y.clear()  # a bar's base would pin the axis' lower limit
     ax.vlines(np.concatenate([x, x]), np.concatenate([lo, q3]), np.concatenate([q1, hi]),
-              colors="k", linewidth=0.8)
+              colors="k", linewidth=1.0, zorder=2)
     ax.hlines(np.concatenate([lo, hi]), *np.tile([x - width / 4, x + width / 4], 2),
-              colors="k", linewidth=0.8)
-    ax.hlines(med, x - width / 2, x + width / 2, colors="C1", linewidth=1.2)
+              colors="k", linewidth=1.0, zorder=2)
+    ax.hlines(med, x - width / 2, x + width / 2, colors="C1", linewidth=1.0, zorder=2)
     counts = [len(b["fliers"]) for b in st]
     if sum(counts):
         ax.plot(np.repeat(x, counts), np.concatenate([b["fliers"] for b in st]), "o",
                 markersize=2, markerfacecolor="none", markeredgecolor="k", linewidth=0)
+    ax.set_xlim(x.min() - 0.5, x.max() + 0.5)
 
 
 def write_fig2(path: Path, res: Results) -> None:
@@ -416,14 +421,34 @@ def write_figures(out: Path, res: Results) -> None:
 
 
 def _figures_in_child(out: Path, res: Results, conn) -> None:
-    """A forked process's work: the figures, then None or the exception down `conn`."""
+    """A forked process's work: the figures, then down `conn` None, or the traceback's text
+    and the exception (None if it does not pickle)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the parent's to handle
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked while forking
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not a handler inherited (rclpy installs one)
     try:
         write_figures(out, res)
         conn.send(None)
     except Exception as exc:  # noqa: BLE001 - the parent raises it
-        conn.send(exc)
+        conn.send(traceback.format_exc())
+        try:
+            conn.send(exc)
+        except Exception:  # noqa: BLE001 - it does not pickle: the text tells
+            conn.send(None)
+
+
+def _child_failure(conn, text: str) -> BaseException:
+    """The child's exception, rebuilt here, its traceback's text as its cause (an error of
+    that text alone where it does not come back)."""
+    cause = RuntimeError(f"in the process drawing the figures:\n{text}")
+    try:
+        exc = conn.recv()
+    except Exception:  # noqa: BLE001 - it did not unpickle here
+        exc = None
+    if exc is None:
+        return cause
+    exc.__cause__ = cause
+    return exc
 
 
 @contextmanager
@@ -438,12 +463,24 @@ def figures_alongside(out: Path, res: Results) -> Iterator[None]:
     fork = multiprocessing.get_context("fork")
     receive, send = fork.Pipe(duplex=False)
     child = fork.Process(target=_figures_in_child, args=(out, res, send), daemon=True)
-    child.start()
+    with warnings.catch_warnings():
+        # Python >= 3.12 warns of a fork in a process with threads: here OpenBLAS's pool, idle
+        # (OpenBLAS makes a new one in a forked child)
+        warnings.filterwarnings("ignore", "This process .* is multi-threaded",
+                                DeprecationWarning)
+        # a Ctrl-C is this process's to handle: the child starts with SIGINT blocked (it then
+        # ignores it); here one that comes meanwhile waits for the mask's restoring
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            child.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     send.close()  # the child's end: a child that dies makes recv() raise EOFError
     try:
         yield
         try:
-            failure = receive.recv()
+            text = receive.recv()
+            failure = None if text is None else _child_failure(receive, text)
         except EOFError:
             child.join()
             failure = SsrlError(f"the process drawing the figures in {out} ended without "

@@ -69,13 +69,15 @@ def test_quade_posthoc_is_scikit_posthocs():
     import scikit_posthocs as sp
 
     rng = np.random.default_rng(3)
-    tables = [CONOVER.astype(float)]
+    tables = [CONOVER.astype(float), np.ones((5, 4)),  # every block constant: NaN
+              np.tile(np.arange(4.0), (6, 1))]  # A = B: 0
     for _ in range(100):
         t = rng.normal(size=(int(rng.integers(2, 30)), int(rng.integers(2, 9))))
         tables.append(np.round(t, 1) if rng.random() < 0.4 else t)
     for t in tables:
         assert np.array_equal(stats.quade_posthoc(t),
-                              np.asarray(sp.posthoc_quade(t, dist="t"), dtype=np.float64))
+                              np.asarray(sp.posthoc_quade(t, dist="t"), dtype=np.float64),
+                              equal_nan=True)
 
 
 def test_kendall_tau_is_scipys_tau_b():
@@ -88,6 +90,7 @@ def test_kendall_tau_is_scipys_tau_b():
             assert stats.kendall_tau(x, y) == pytest.approx(sps.kendalltau(x, y)[0],
                                                             abs=1e-12)
     assert stats.kendall_tau([1, 2, 3], [3, 2, 1]) == -1.0
+    assert np.isnan(stats.kendall_tau([1, 1, 1], [1, 2, 3]))  # scipy: NaN, here without a warning
 
 
 def test_randomized_anova():

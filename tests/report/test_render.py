@@ -55,11 +55,47 @@ def small_results(trials: int = 40, runs: int = 3) -> Results:
 
 def test_figures_drawn_alongside_the_body(tmp_path):
     res = small_results()
-    parent = os.getpid()
     with render.figures_alongside(tmp_path, res):
-        assert os.getpid() == parent
+        pass
     for name in render.FIGURES:
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_child_ignores_a_ctrl_c(tmp_path, monkeypatch):
+    """A terminal's Ctrl-C reaches the whole process group: the parent handles it, the child
+    does not die of it (here it gets one before drawing, and draws)."""
+    import signal
+
+    def interrupted_then_draw(out, res):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.1)
+        for name, write in render.FIGURES.items():
+            write(out / name, res)
+
+    monkeypatch.setattr(render, "write_figures", interrupted_then_draw)
+    with render.figures_alongside(tmp_path, small_results()):
+        pass
+    assert all((tmp_path / name).exists() for name in render.FIGURES)
+
+
+class TwoArguments(Exception):
+    def __init__(self, a, b):  # pickles, but does not unpickle
+        super().__init__(f"{a} {b}")
+
+
+@pytest.mark.parametrize("error", [lambda: {}["missing"], lambda: TwoArguments(1, 2),
+                                   lambda: ValueError(lambda: 0)])  # unpicklable argument
+def test_a_bug_in_the_child_comes_with_its_traceback(tmp_path, monkeypatch, error):
+    def buggy(out, res):
+        failure = error()
+        raise failure
+
+    monkeypatch.setattr(render, "write_figures", buggy)
+    with pytest.raises(Exception) as caught:
+        with render.figures_alongside(tmp_path, small_results()):
+            pass
+    text = str(caught.value) + str(caught.value.__cause__ or "")
+    assert "in _figures_in_child" in text and "in buggy" in text  # the child's frames
 
 
 def test_a_figure_error_is_raised_here(tmp_path):
