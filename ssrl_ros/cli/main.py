@@ -224,7 +224,7 @@ def _baseline_args(args: argparse.Namespace, cfg) -> tuple[list, int]:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from ..report.sweep import write_sweep_report
     from ..sweep.grid import parse_grid, points
-    from ..sweep.run import dashboard_link, point_path, run_sweep
+    from ..sweep.run import dashboard_link, load_point, point_path, run_sweep
 
     grid = parse_grid(args.grid, args.grid_file)
     todo = points(grid, _experiment_config(args))
@@ -241,9 +241,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out {out}: cannot make the folder ({exc.strerror})") from None
-    missing = [p for p in todo if not point_path(out, p).exists()]
-    print(f"ssrl sweep: {len(todo)} point(s) ({len(todo) - len(missing)} done already), "
-          f"{todo[0].config.runs} runs x {todo[0].config.trials} trials each -> {out}",
+    missing = [p for p in todo if load_point(out, p) is None]
+    stale = sum(point_path(out, p).exists() for p in missing)
+    print(f"ssrl sweep: {len(todo)} point(s) ({len(todo) - len(missing)} done already"
+          + (f"; {stale} computed by other code, computed again" if stale else "")
+          + f"), {todo[0].config.runs} runs x {todo[0].config.trials} trials each -> {out}",
           file=sys.stderr)
     total = sum(p.config.runs for p in missing)
     with progress_bar(total, unit="runs", quiet=args.quiet) as bar:

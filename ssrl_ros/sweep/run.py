@@ -28,6 +28,8 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..core.engine import ERROR_EVERY, ExperimentConfig, run_experiment
+from ..core.jit import CORE_DIGEST
+from ..core.rules import lanes_key
 from ..errors import DataFileError, SsrlError, UsageError
 from ..report.results import SEGMENTS, error_segment_means, segment_means, stored
 from .grid import Point
@@ -35,10 +37,22 @@ from .grid import Point
 POINT_FORMAT = "ssrl_ros.sweep-point/1"
 
 
-def run_runs(config: dict, runs: list[int]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def code_of(config: dict) -> str:
+    """What computes a point: digests of the core's sources and of its rules' functions. A
+    point written by other code is computed again; a worker with other code is an error."""
+    return f"{CORE_DIGEST}:{lanes_key(config['rules'])}"
+
+
+def run_runs(config: dict, runs: list[int], code: str | None = None
+             ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """On a worker: every kind and rule of `config` (ExperimentConfig.to_dict) on `runs`; per
     kind, the per-run segment means of the rewards and of the position errors (m), each
-    (rules, len(runs), segments), as `ssrl experiment` computes them from what it stores."""
+    (rules, len(runs), segments), as `ssrl experiment` computes them from what it stores.
+    `code`: the client's `code_of(config)`, which must be the worker's."""
+    if code is not None and code != code_of(config):
+        raise SsrlError(f"a worker runs other code than this client (core and rules "
+                        f"{code_of(config)}, not {code}): install the same ssrl_ros, and the "
+                        "same rules, on the workers")
     cfg = ExperimentConfig.from_dict(config)
     errors: dict[str, np.ndarray] = {}
     rewards = run_experiment(cfg, workers=1, errors=errors, runs=runs)
@@ -51,10 +65,10 @@ def run_runs(config: dict, runs: list[int]) -> dict[str, tuple[np.ndarray, np.nd
     return result
 
 
-def warm_up(config: dict) -> bool:
+def warm_up(config: dict, code: str) -> bool:
     """On one worker before the others start: compile the kernels of the config's rules (one
     lane kernel per set of rules) into numba's disk cache, from which the workers load them."""
-    run_runs(dict(config, runs=1, trials=40), [0])
+    run_runs(dict(config, runs=1, trials=40), [0], code)
     return True
 
 
@@ -75,8 +89,9 @@ def save_point(out: Path, result: PointResult) -> None:
     """Write the point's file atomically (a temporary, then a rename)."""
     path = point_path(out, result.point)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"format": POINT_FORMAT, "values": result.point.values,
-            "config": result.point.config.to_dict(), "segments": list(SEGMENTS)}
+    config = result.point.config.to_dict()
+    meta = {"format": POINT_FORMAT, "values": result.point.values, "config": config,
+            "segments": list(SEGMENTS), "code": code_of(config)}
     arrays = {f"rewards_{k}": v for k, v in result.rewards.items()}
     arrays.update({f"errors_{k}": v for k, v in result.errors.items()})
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
@@ -86,15 +101,19 @@ def save_point(out: Path, result: PointResult) -> None:
 
 
 def load_point(out: Path, point: Point) -> PointResult | None:
-    """The point's file, if there is one for this very experiment."""
+    """The point's file, if there is one for this very experiment computed by this code
+    (`code_of`); None if there is none, or one of other code (the point is computed again)."""
     path = point_path(out, point)
     if not path.exists():
         return None
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
-            if meta.get("format") != POINT_FORMAT or meta["config"] != point.config.to_dict():
+            config = point.config.to_dict()
+            if meta.get("format") != POINT_FORMAT or meta["config"] != config:
                 raise DataFileError(f"{path}: not this sweep's point ({point.label()})")
+            if meta.get("code") != code_of(config):
+                return None
             kinds = point.config.kinds
             return PointResult(point, {k: data[f"rewards_{k}"] for k in kinds},
                                {k: data[f"errors_{k}"] for k in kinds})
@@ -188,14 +207,15 @@ def _compute(client, todo: list[Point], out: Path, chunk: int | None, done: dict
     n_workers = max(1, len(client.scheduler_info()["workers"]))
     per_unit = chunk or max(1, math.ceil(todo[0].config.runs / n_workers))
     rule_sets = {tuple(p.config.rules): p.config.to_dict() for p in todo}
-    _results([client.submit(warm_up, cfg, pure=False) for cfg in rule_sets.values()],
-             "warming up the kernels")
+    _results([client.submit(warm_up, cfg, code_of(cfg), pure=False)
+              for cfg in rule_sets.values()], "warming up the kernels")
     pending: dict = {}  # future -> (point, first run, runs)
     for i, p in enumerate(todo):  # the grid's order first: points finish one by one
         cfg = p.config.to_dict()
         for first in range(0, p.config.runs, per_unit):
             runs = list(range(first, min(first + per_unit, p.config.runs)))
-            future = client.submit(run_runs, cfg, runs, pure=False, priority=len(todo) - i)
+            future = client.submit(run_runs, cfg, runs, code_of(cfg), pure=False,
+                                   priority=len(todo) - i)
             pending[future] = (p, first, len(runs))
     parts: dict[str, dict[int, dict]] = {p.key: {} for p in todo}
     left = {p.key: p.config.runs for p in todo}

@@ -16,9 +16,10 @@ from distributed import Client
 
 from ssrl_ros.cli.main import main
 from ssrl_ros.core.engine import ExperimentConfig
+from ssrl_ros.errors import SsrlError
 from ssrl_ros.report.results import SEGMENTS, error_segment_means, load_results, segment_means
 from ssrl_ros.sweep.grid import parse_grid, points
-from ssrl_ros.sweep.run import load_point
+from ssrl_ros.sweep.run import code_of, load_point, run_runs
 
 GRID = ["--grid", "c_sigma=0.5,1", "--grid", "preset=adjacent,opposite"]
 SMALL = ["--kinds", "6x6", "--rules", "SSin,RSnn", "--runs", "4", "--trials", "400"]
@@ -239,8 +240,38 @@ def test_an_unusable_out_or_point_file_is_one_line(tmp_path, capsys):
     capsys.readouterr()
     assert main(args) == 1
     err = capsys.readouterr().err
-    lines = err.strip().splitlines()  # the sweep's header, then the error
-    assert "not a readable sweep point" in lines[-1] and len(lines) == 2
+    lines = err.strip().splitlines()
+    assert "not a readable sweep point" in lines[0] and len(lines) == 1
+
+
+def test_a_point_of_other_code_is_computed_again(tmp_path, capsys):
+    """A point file records the digests of the core's and the rules' sources that computed
+    it: after an edit of an equation, the sweep computes it again rather than reuse it."""
+    import json
+
+    args = ["sweep", "--grid", "c_sigma=0.5", "--kinds", "3x3", "--rules", "SSin", "--runs",
+            "2", "--trials", "100", "--workers", "1", "--out", str(tmp_path), "--quiet"]
+    assert main(args) == 0
+    (point,) = (tmp_path / "points").glob("*.npz")
+    with np.load(point) as data:
+        arrays = dict(data)
+    meta = json.loads(str(arrays.pop("meta")))
+    assert meta["code"] == code_of(meta["config"])
+    np.savez(point, meta=np.array(json.dumps(dict(meta, code="older:SSin@0"))), **arrays)
+    capsys.readouterr()
+    assert main(args) == 0
+    out, err = capsys.readouterr()
+    assert "1 computed by other code, computed again" in err
+    assert "1 points: 0 done before, 1 computed" in out
+    with np.load(point) as data:
+        assert json.loads(str(data["meta"]))["code"] == meta["code"]
+
+
+def test_a_worker_of_other_code_is_an_error():
+    config = ExperimentConfig(kinds=["3x3"], rules=["SSin"], runs=1, trials=40).to_dict()
+    with pytest.raises(SsrlError, match="a worker runs other code than this client"):
+        run_runs(config, [0], code="older:SSin@0")
+    assert set(run_runs(config, [0], code=code_of(config))) == {"3x3"}
 
 
 def _fails_on_a_worker():
@@ -250,7 +281,6 @@ def _fails_on_a_worker():
 def test_a_workers_error_is_one_sweep_error():
     from distributed import LocalCluster
 
-    from ssrl_ros.errors import SsrlError
     from ssrl_ros.sweep.run import _results
 
     with LocalCluster(n_workers=1, processes=False, protocol="tcp", host="127.0.0.1",
