@@ -192,11 +192,14 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                                  args.workers, progress=lambda kind, name, n: bar.update(n))
         res.baselines, res.baseline_errors = done.rewards, done.errors
         meta["baselines"] = done.info
-    save_results(out / "rewards.npz", res)
     again = dict(cfg.to_dict(), baselines=[b.name for b in baselines],
                  baseline_runs=deep_rl_runs, version=__version__)
-    (out / "config.json").write_text(json.dumps(again, indent=2) + "\n", encoding="utf-8")
-    return _report(out, args.permutations, args.quiet, wall, res)
+
+    def write_files() -> None:  # while the report's figures are drawn
+        save_results(out / "rewards.npz", res)
+        (out / "config.json").write_text(json.dumps(again, indent=2) + "\n", encoding="utf-8")
+
+    return _report(out, args.permutations, args.quiet, wall, res, write_files)
 
 
 def _baseline_args(args: argparse.Namespace, cfg) -> tuple[list, int]:
@@ -282,9 +285,9 @@ def _check_permutations(permutations: int) -> None:
 
 
 def _report(folder: Path, permutations: int, quiet: bool, wall: float | None = None,
-            res=None) -> int:
-    """Every report file in `folder`, from `res` (the Results just written) or from
-    folder/rewards.npz, and a summary on stdout."""
+            res=None, first=None) -> int:
+    """Every report file in `folder`, from `res` (the Results of an experiment; `first` writes
+    its files) or from folder/rewards.npz, and a summary on stdout."""
     from ..report.render import REPORT_FILES, write_report
     from ..report.results import load_results
 
@@ -293,7 +296,8 @@ def _report(folder: Path, permutations: int, quiet: bool, wall: float | None = N
         res = load_results(folder / "rewards.npz")
     if not quiet:
         print(f"ssrl report: rendering {', '.join(REPORT_FILES)} ...", file=sys.stderr)
-    rows = {(r.kind, r.rule, r.segment): r for r in write_report(folder, res, permutations)}
+    rows = {(r.kind, r.rule, r.segment): r
+            for r in write_report(folder, res, permutations, first)}
     print(f"{'kind':6} {'best rule after the change (last 10 %)':40} entire   position error")
     for kind in res.kinds:
         best = max(res.rules, key=lambda r: rows[(kind, r, "post_change_last10")].mean)

@@ -495,13 +495,17 @@ def figures_alongside(out: Path, res: Results) -> Iterator[None]:
         raise failure
 
 
-def write_report(out: Path, res: Results, n_resamples: int = 9999) -> list[Row]:
+def write_report(out: Path, res: Results, n_resamples: int = 9999,
+                 first: Callable[[], None] | None = None) -> list[Row]:
     """Every report file of docs/spec.md §6 except rewards.npz and config.json; returns
-    Table II's rows."""
+    Table II's rows. `first`: the caller's work to do while the figures are drawn (`ssrl
+    experiment` writes rewards.npz)."""
     out = Path(out)
-    rows = table2(res)
-    write_table2_csv(out / "table2.csv", rows)
-    write_table2_md(out / "table2.md", rows, res)
     with figures_alongside(out, res):
+        if first is not None:
+            first()
+        rows = table2(res)
+        write_table2_csv(out / "table2.csv", rows)
+        write_table2_md(out / "table2.md", rows, res)
         write_stats(out / "stats.md", res, n_resamples=n_resamples)
     return rows
