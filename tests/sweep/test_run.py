@@ -212,6 +212,23 @@ def test_the_local_cluster_stays_on_loopback_a_ctrl_c_and_a_rerun(tmp_path):
     assert "6 points: 6 done before, 0 computed" in stdout and point_files(out) == files
 
 
+def test_the_dashboard_is_served_on_loopback_and_shown(tmp_path, capsys):
+    """The local cluster's dashboard (bokeh) answers on 127.0.0.1; the sweep shows its link."""
+    import urllib.request
+
+    from ssrl_ros.sweep.run import connect, dashboard_link
+
+    with connect(None, 1) as client:
+        link = dashboard_link(client)
+        assert link and link.startswith("http://127.0.0.1:"), link
+        with urllib.request.urlopen(link, timeout=30) as page:
+            assert page.status == 200 and b"<html" in page.read().lower()
+    assert main(["sweep", "--grid", "c_sigma=0.5", "--kinds", "3x3", "--rules", "SSin",
+                 "--runs", "1", "--trials", "100", "--workers", "1", "--out",
+                 str(tmp_path)]) == 0
+    assert "ssrl sweep: dashboard http://127.0.0.1:" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("args, message", [
     (["--grid", "gamma=1,2"], "unknown grid axis 'gamma'"),
     (["--grid", "c_sigma=0.5", "--workers", "0"], "--workers must be >= 1"),
