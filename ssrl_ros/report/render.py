@@ -463,20 +463,21 @@ def figures_alongside(out: Path, res: Results) -> Iterator[None]:
     fork = multiprocessing.get_context("fork")
     receive, send = fork.Pipe(duplex=False)
     child = fork.Process(target=_figures_in_child, args=(out, res, send), daemon=True)
-    with warnings.catch_warnings():
-        # Python >= 3.12 warns of a fork in a process with threads: here OpenBLAS's pool, idle
-        # (OpenBLAS makes a new one in a forked child)
-        warnings.filterwarnings("ignore", "This process .* is multi-threaded",
-                                DeprecationWarning)
-        # a Ctrl-C is this process's to handle: the child starts with SIGINT blocked (it then
-        # ignores it); here one that comes meanwhile waits for the mask's restoring
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            child.start()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-    send.close()  # the child's end: a child that dies makes recv() raise EOFError
     try:
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns of a fork in a process with threads: here OpenBLAS's pool,
+            # idle (OpenBLAS makes a new one in a forked child)
+            warnings.filterwarnings("ignore", "This process .* is multi-threaded",
+                                    DeprecationWarning)
+            # a Ctrl-C is this process's to handle: the child starts with SIGINT blocked (it
+            # then ignores it); here one that comes meanwhile is raised below, or at once in
+            # the mask's restoring
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                child.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        send.close()  # the child's end: a child that dies makes recv() raise EOFError
         yield
         try:
             text = receive.recv()
@@ -486,11 +487,14 @@ def figures_alongside(out: Path, res: Results) -> Iterator[None]:
             failure = SsrlError(f"the process drawing the figures in {out} ended without "
                                 f"drawing them (exit code {child.exitcode})")
     except BaseException:
-        child.kill()  # half a figure is no loss: the report stops here
+        if child.pid is not None:  # forked
+            child.kill()  # half a figure is no loss: the report stops here
         raise
     finally:
-        child.join()
+        if child.pid is not None:
+            child.join()
         receive.close()
+        send.close()
     if failure is not None:
         raise failure
 

@@ -94,7 +94,7 @@ class Results:
 def stored(values: np.ndarray) -> np.ndarray:
     """Rewards or errors as rewards.npz keeps them: float32 (1e-7 is far below any reported
     digit); the report is computed from these, so that it renders the same again."""
-    return values.astype(np.float32)
+    return values.astype(np.float32, copy=False)
 
 
 def save_results(path: Path, res: Results) -> None:
@@ -105,10 +105,13 @@ def save_results(path: Path, res: Results) -> None:
         arrays.update({f"{prefix}_{name}_{k}": stored(v)
                        for name, by_kind in table.items() for k, v in by_kind.items()})
     meta = dict(res.meta, format=FORMAT)
-    with open(path, "wb") as f:  # not compressed: deflate took seconds and saved ~15 %
-        np.savez(f, kinds=np.array(res.kinds), rules=np.array(res.rules),
-                            config=np.array(json.dumps(res.config)),
-                            meta=np.array(json.dumps(meta)), **arrays)
+    try:
+        with open(path, "wb") as f:  # not compressed: deflate took seconds and saved ~15 %
+            np.savez(f, kinds=np.array(res.kinds), rules=np.array(res.rules),
+                     config=np.array(json.dumps(res.config)),
+                     meta=np.array(json.dumps(meta)), **arrays)
+    except OSError as exc:  # a write error of a file object names no file
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,8 @@ interrupted one loses at most the points in flight.
 from __future__ import annotations
 
 import contextlib
+import functools
+import hashlib
 import json
 import logging
 import math
@@ -27,6 +29,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from ..config import load_yaml
 from ..core.engine import ERROR_EVERY, ExperimentConfig, run_experiment
 from ..core.jit import CORE_DIGEST
 from ..core.rules import lanes_key
@@ -38,9 +41,23 @@ POINT_FORMAT = "ssrl_ros.sweep-point/1"
 
 
 def code_of(config: dict) -> str:
-    """What computes a point: digests of the core's sources and of its rules' functions. A
-    point written by other code is computed again; a worker with other code is an error."""
-    return f"{CORE_DIGEST}:{lanes_key(config['rules'])}"
+    """What computes a point: digests of the core's sources, of the arm's and the data sets'
+    configuration, of the code that reduces runs to a point's numbers, and of its rules'
+    functions. A point written by other code is computed again; a worker with other code is
+    an error."""
+    return f"{CORE_DIGEST}:{_inputs_digest()}:{lanes_key(config['rules'])}"
+
+
+@functools.lru_cache(maxsize=None)
+def _inputs_digest() -> str:
+    from ..report import results
+
+    digest = hashlib.sha256()
+    for name in ("puma560.yaml", "datasets.yaml"):
+        digest.update(json.dumps(load_yaml(name), sort_keys=True, default=str).encode())
+    for path in (results.__file__, __file__):
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def run_runs(config: dict, runs: list[int], code: str | None = None
@@ -145,8 +162,8 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator:
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               worker_dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)
+                               silence_logs=logging.ERROR)  # no workers' dashboards: the
+        # scheduler's shows them, and each costs start-up
     finally:
         signal.signal(signal.SIGINT, previous)
     with cluster, Client(cluster) as client:

@@ -169,8 +169,9 @@ def test_the_local_cluster_stays_on_loopback_a_ctrl_c_and_a_rerun(tmp_path):
     """The default cluster: every listening socket on loopback; a Ctrl-C to the whole process
     group (workers too) ends it cleanly; the same command finishes; once more does nothing."""
     out = tmp_path / "sweep"
+    # points of a second or so: the Ctrl-C comes well before the last is done
     args = ["--grid", "c_sigma=0.5,1,1.5", "--grid", "preset=adjacent,opposite", "--runs", "4",
-            "--trials", "8000", "--chunk", "1", "--workers", "2", "--out", str(out)]
+            "--trials", "20000", "--chunk", "1", "--workers", "2", "--out", str(out)]
     seen: set[str] = set()
     proc = sweep_proc(*args, group=True)
     try:
@@ -282,6 +283,28 @@ def test_a_point_of_other_code_is_computed_again(tmp_path, capsys):
     assert "1 points: 0 done before, 1 computed" in out
     with np.load(point) as data:
         assert json.loads(str(data["meta"]))["code"] == meta["code"]
+
+
+def test_the_code_of_a_point_covers_the_arm_and_the_data_sets(tmp_path):
+    """The same package with the same configuration gives the same code, wherever it is
+    installed; an edited arm (config/puma560.yaml) gives another."""
+    import shutil
+
+    from ssrl_ros.config import config_dir
+
+    def code(config_folder: Path) -> str:
+        env = dict(os.environ, SSRL_CONFIG_DIR=str(config_folder))
+        return subprocess.run([sys.executable, "-c", "from ssrl_ros.sweep.run import code_of; "
+                               "print(code_of({'rules': ['SSin']}))"], env=env, check=True,
+                              capture_output=True, text=True).stdout.strip()
+
+    same, edited = tmp_path / "same", tmp_path / "edited"
+    shutil.copytree(config_dir(), same)
+    shutil.copytree(config_dir(), edited)
+    arm = (edited / "puma560.yaml").read_text()
+    (edited / "puma560.yaml").write_text(arm.replace("0.4318", "0.4319", 1))
+    assert arm != (edited / "puma560.yaml").read_text()
+    assert code(same) == code_of({"rules": ["SSin"]}) != code(edited)
 
 
 def test_a_worker_of_other_code_is_an_error():
