@@ -162,8 +162,9 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator:
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)  # no workers' dashboards: the
-        # scheduler's shows them, and each costs start-up
+                               # without it, distributed 2024.1 still listens on 0.0.0.0
+                               worker_dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, previous)
     with cluster, Client(cluster) as client:
