@@ -227,7 +227,7 @@ def _baseline_args(args: argparse.Namespace, cfg) -> tuple[list, int]:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from ..report.sweep import write_sweep_report
     from ..sweep.grid import parse_grid, points
-    from ..sweep.run import dashboard_link, load_point, point_path, run_sweep
+    from ..sweep.run import dashboard_link, load_points, point_path, run_sweep
 
     grid = parse_grid(args.grid, args.grid_file)
     todo = points(grid, _experiment_config(args))
@@ -244,7 +244,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out {out}: cannot make the folder ({exc.strerror})") from None
-    missing = [p for p in todo if load_point(out, p) is None]
+    done = load_points(out, todo)  # read once: here for the counts, then by the sweep
+    missing = [p for p in todo if done[p.key] is None]
     stale = sum(point_path(out, p).exists() for p in missing)
     print(f"ssrl sweep: {len(todo)} point(s) ({len(todo) - len(missing)} done already"
           + (f"; {stale} computed by other code, computed again" if stale else "")
@@ -262,7 +263,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 bar.write(f"ssrl sweep: dashboard {link}", file=sys.stderr)
 
         sweep = run_sweep(todo, out, args.scheduler, args.workers, args.chunk, progress,
-                          on_client)
+                          on_client, done)
     if sweep.unfinished:
         print(f"{PROG}: interrupted: {sweep.computed} points written now ({sweep.reused} "
               f"before), {sweep.unfinished} not finished; the same command computes those",

@@ -34,6 +34,7 @@ from ..core.engine import ERROR_EVERY, ExperimentConfig, run_experiment
 from ..core.jit import CORE_DIGEST
 from ..core.rules import lanes_key
 from ..errors import DataFileError, SsrlError, UsageError
+from ..report import results as report_results
 from ..report.results import SEGMENTS, error_segment_means, segment_means, stored
 from .grid import Point
 
@@ -50,12 +51,10 @@ def code_of(config: dict) -> str:
 
 @functools.lru_cache(maxsize=None)
 def _inputs_digest() -> str:
-    from ..report import results
-
     digest = hashlib.sha256()
     for name in ("puma560.yaml", "datasets.yaml"):
         digest.update(json.dumps(load_yaml(name), sort_keys=True, default=str).encode())
-    for path in (results.__file__, __file__):
+    for path in (report_results.__file__, __file__):
         digest.update(Path(path).read_bytes())
     return digest.hexdigest()[:12]
 
@@ -67,9 +66,9 @@ def run_runs(config: dict, runs: list[int], code: str | None = None
     (rules, len(runs), segments), as `ssrl experiment` computes them from what it stores.
     `code`: the client's `code_of(config)`, which must be the worker's."""
     if code is not None and code != code_of(config):
-        raise SsrlError(f"a worker runs other code than this client (core and rules "
-                        f"{code_of(config)}, not {code}): install the same ssrl_ros, and the "
-                        "same rules, on the workers")
+        raise SsrlError(f"a worker runs other code than this client (code {code_of(config)}, "
+                        f"not {code}): install the same ssrl_ros, configuration and rules on "
+                        "the workers")
     cfg = ExperimentConfig.from_dict(config)
     errors: dict[str, np.ndarray] = {}
     rewards = run_experiment(cfg, workers=1, errors=errors, runs=runs)
@@ -139,6 +138,11 @@ def load_point(out: Path, point: Point) -> PointResult | None:
                             "computes that point again)") from None
 
 
+def load_points(out: Path, points: list[Point]) -> dict[str, PointResult | None]:
+    """Per point key, its finished result or None (`load_point`)."""
+    return {p.key: load_point(out, p) for p in points}
+
+
 @contextlib.contextmanager
 def connect(scheduler: str | None, workers: int | None) -> Iterator:
     """A distributed Client: of the cluster at `scheduler`, or of a LocalCluster on
@@ -196,12 +200,13 @@ Progress = Callable[[int, int], None]  # (runs just finished, points finished so
 
 def run_sweep(points: list[Point], out: Path, scheduler: str | None = None,
               workers: int | None = None, chunk: int | None = None,
-              progress: Progress | None = None, on_client: Callable | None = None
-              ) -> SweepRun:
+              progress: Progress | None = None, on_client: Callable | None = None,
+              done: dict[str, PointResult | None] | None = None) -> SweepRun:
     """Every point not in `out/points` yet, on the cluster; see the module docstring.
-    `on_client(client)` is called once connected (e.g. to show the dashboard's address).
+    `on_client(client)` is called once connected (e.g. to show the dashboard's address);
+    `done`: `load_points(out, points)`, if the caller has read them already.
     A worker's error is an SsrlError naming the point; the points written before it stay."""
-    done = {p.key: load_point(out, p) for p in points}
+    done = dict(load_points(out, points) if done is None else done)
     todo = [p for p in points if done[p.key] is None]
     sweep = SweepRun(reused=len(points) - len(todo))
     if todo:
