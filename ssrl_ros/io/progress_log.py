@@ -2,8 +2,11 @@
 
 An append-only text file. Line 1 is `# ssrl_ros progress 1 <json header>` (kind, seed, run,
 trials, phases). Then, per trial k, `s k stamp` is written *before* trial k is first sent and
-`r k reward` when its reward arrives. Every line is flushed to the OS at once, so a killed
-process (SIGKILL) loses nothing; a line cut short by a crash is ignored on reading.
+`r k reward` when its reward arrives (again when a trial is sent again after a rewind), and
+`w k start` when a learner's start (its `learner/resumed` stamp) is answered with trial k, before
+the answer goes out: the clock goes on from trial k, and a restarted publisher does not answer
+that start twice. Every line is flushed to the OS at once, so a killed process (SIGKILL) loses
+nothing; a line cut short by a crash is ignored on reading.
 
 On resume the publisher first re-sends the last rewarded trial (its reward is kept from the
 log): a learner stopped at the same moment may not have received that reward yet (it learns it
@@ -17,7 +20,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,12 +34,8 @@ MAGIC = "# ssrl_ros progress 1 "
 class Progress:
     stamps: np.ndarray  # int64 per trial, 0 = never sent
     rewards: np.ndarray  # float per trial, NaN = not rewarded
-
-    @property
-    def next_trial(self) -> int:
-        """The first trial without a reward."""
-        missing = np.flatnonzero(np.isnan(self.rewards))
-        return int(missing[0]) if missing.size else int(self.rewards.size)
+    next_trial: int  # where the clock goes on: after the last reward, or at the last rewind
+    starts: set[int] = field(default_factory=set)  # the learner starts answered
 
 
 class ProgressLog:
@@ -72,6 +71,9 @@ class ProgressLog:
     def rewarded(self, trial: int, reward: float) -> None:
         self._write(f"r {trial} {reward!r}\n")
 
+    def continued(self, trial: int, start: int) -> None:
+        self._write(f"w {trial} {start}\n")
+
     def _write(self, line: str) -> None:
         self._file.write(line)
         self._file.flush()
@@ -101,21 +103,29 @@ def read_progress(path: Path, header: dict, trials: int) -> Progress:
                          if logged.get(k) != header.get(k))
         raise DataFileError(f"{path}: the progress log is of another run ({diff}); remove it "
                             f"or pass another progress_path")
-    stamps = np.zeros(trials, dtype=np.int64)
-    rewards = np.full(trials, np.nan)
+    progress = Progress(np.zeros(trials, dtype=np.int64), np.full(trials, np.nan), 0)
     # the last element is what follows the final newline: empty, or a line cut by a crash
     for n, line in enumerate(lines[1:-1], start=2):
         try:
-            tag, k_text, value = line.split(" ")
-            k = int(k_text)
-            if not 0 <= k < trials or tag not in ("s", "r"):
-                raise ValueError(line)
-            if tag == "s":
-                stamps[k] = int(value)
-            elif stamps[k] == 0:
-                raise ValueError(f"a reward for trial {k} that was never sent")
-            else:
-                rewards[k] = float(value)
+            _apply(progress, line, trials)
         except ValueError as exc:
             raise DataFileError(f"{path}:{n}: damaged progress record ({exc})") from None
-    return Progress(stamps, rewards)
+    return progress
+
+
+def _apply(progress: Progress, line: str, trials: int) -> None:
+    """One record of the log (ValueError: not one)."""
+    tag, k_text, value = line.split(" ")
+    k = int(k_text)
+    if not 0 <= k < trials or tag not in ("s", "r", "w"):
+        raise ValueError(line)
+    if tag == "s":
+        progress.stamps[k] = int(value)
+    elif tag == "w":
+        progress.next_trial = k
+        progress.starts.add(int(value))
+    elif progress.stamps[k] == 0:
+        raise ValueError(f"a reward for trial {k} that was never sent")
+    else:
+        progress.rewards[k] = float(value)
+        progress.next_trial = k + 1

@@ -8,9 +8,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 
-def status_array(node: Node, name: str, message: str, values: dict) -> DiagnosticArray:
-    """A /diagnostics message with one OK status `ssrl_ros/<name>` holding `values`."""
-    st = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"ssrl_ros/{name}",
+def status_array(node: Node, name: str, message: str, values: dict,
+                 level: bytes = DiagnosticStatus.OK) -> DiagnosticArray:
+    """A /diagnostics message with one status `ssrl_ros/<name>` holding `values`."""
+    st = DiagnosticStatus(level=level, name=f"ssrl_ros/{name}",
                           hardware_id="ssrl_ros", message=message,
                           values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
     arr = DiagnosticArray(status=[st])

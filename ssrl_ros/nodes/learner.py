@@ -9,6 +9,12 @@ not come means that reward is lost on the way to us: the learner sends the actio
 the reward node answers with the same reward, and gives the action up after `reward_wait_s`.
 `rule`, the rates, lambda, c_sigma and the discount can be changed at run time: the change
 takes effect from the next trial and keeps V, W, Sigma and r_hat.
+
+A start (fresh, or resumed from `checkpoint_path`) is announced on the latched
+`learner/resumed`: the last trial its state has learned. Until the trial clock answers on
+`learner/continue_at` with the stamp of the trial to learn next and that target has come, the
+learner learns no new trial: targets sent before the clock heard of the restart are held back
+and dropped, so a restart changes no result (docs/spec.md §4).
 """
 
 from __future__ import annotations
@@ -23,7 +29,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
+from std_msgs.msg import Header
 
 from ..core.datasets import Encoder
 from ..core.hyper import HyperParameters, specs
@@ -33,15 +40,26 @@ from ..core.task import from_unit
 from ..errors import SsrlError
 from ..io.cdr import decode_joint_state
 from .diagnostics import status_array
-from .messages import BadMessage, DropCounter, joint_codec, parse_pose, parse_reward
+from .messages import (
+    BadMessage,
+    DropCounter,
+    joint_codec,
+    key_to_stamp,
+    parse_pose,
+    parse_reward,
+    stamp_key,
+)
 from .parameters import declare, declare_phase_parameters, declare_robot, declare_run_parameters
 from .spin import run_node
 from .topics import (
     PUBLISHER_EVENTS,
     QOS,
+    READY_QOS,
     SUBSCRIPTION_EVENTS,
     TOPIC_ACTION,
+    TOPIC_CONTINUE_AT,
     TOPIC_DIAGNOSTICS,
+    TOPIC_LEARNER_RESUMED,
     TOPIC_REWARD,
     TOPIC_TARGET,
 )
@@ -50,6 +68,7 @@ from .topics import (
 # resumed target publisher re-sends the last trial it saw rewarded, which may be one before ours
 ANSWERED = 4
 REASK_S = 0.05  # a newer target held this long: ask for the pending action's reward again
+EARLY_TARGETS = 8  # new targets kept while the trial clock has not answered a start
 
 
 class Learner(Node):
@@ -95,8 +114,10 @@ class Learner(Node):
         self.joint_names = list(robot.joint_names[: kind.n_joints])
         self.lower = robot.lower[: kind.n_joints].copy()
         self.upper = robot.upper[: kind.n_joints].copy()
+        self.resumed_from = ""
         if self.checkpoint_path and os.path.exists(self.checkpoint_path):
             self.net = Network.load(self.checkpoint_path)
+            self.resumed_from = self.checkpoint_path
             if (self.net.n_inputs, self.net.n_outputs) != (kind.n_inputs, kind.n_joints):
                 raise SsrlError(f"checkpoint {self.checkpoint_path} is for a "
                                 f"{self.net.n_inputs}x{self.net.n_outputs} network, "
@@ -121,6 +142,11 @@ class Learner(Node):
         self.dropped = DropCounter(self.get_logger())
         self._q = np.empty(kind.n_joints)
         self._restore_protocol_state()
+        # until the trial clock has answered this start: the stamp it continues at (None: no
+        # answer yet) and the new targets that came before the answer
+        self.started = self.get_clock().now().to_msg()
+        self.continue_at: int | None = None
+        self.early: OrderedDict[int, tuple] = OrderedDict()
 
         self._warm_up()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -132,6 +158,9 @@ class Learner(Node):
                                  event_callbacks=SUBSCRIPTION_EVENTS)
         self.create_subscription(JointState, TOPIC_REWARD, self._on_reward, QOS, raw=True,
                                  event_callbacks=SUBSCRIPTION_EVENTS)
+        self.create_subscription(TimeReference, TOPIC_CONTINUE_AT, self._on_continue_at,
+                                 READY_QOS, event_callbacks=SUBSCRIPTION_EVENTS)
+        self._announce()
         self.create_timer(0.05, self._on_timer)
         self.create_timer(self.diag_period, self._publish_diagnostics)
         self.get_logger().info(f"{kind.name}: {kind.n_inputs} inputs, {self.net.hidden_units} "
@@ -189,6 +218,8 @@ class Learner(Node):
         except BadMessage as exc:
             self.dropped.drop("target_" + exc.counter, str(exc))
             return
+        if self.early is not None:
+            self._early_target(key)
         if key == self.pending_key:
             self.answered_resends += 1
             self.pub_action.publish(self.pending_msg)  # the same action: no new sample
@@ -200,6 +231,12 @@ class Learner(Node):
         if self.answered and key < next(reversed(self.answered)):
             self.dropped.drop("target_stale", f"stamp {key} is older than the last trial")
             return
+        if self.early is not None:  # not yet answered: perhaps sent before the restart was known
+            self._keep_early(key, (pos, quat))
+            return
+        self._on_new_target(key, pos, quat)
+
+    def _on_new_target(self, key: int, pos: np.ndarray, quat: np.ndarray) -> None:
         if self.pending_key is not None:
             # The publisher only moves on after our reward was sent, so it is on its way (the
             # two topics are not ordered with each other): hold the new trial until it lands.
@@ -208,6 +245,62 @@ class Learner(Node):
             self.held = (key, pos, quat)
             return
         self._act(key, pos, quat)
+
+    # -- a start: announced, answered by the trial clock ----------------------------------------
+    def _announce(self) -> None:
+        """Say on learner/resumed which trial this start's state has learned last."""
+        last = next(reversed(self.answered)) if self.answered else 0
+        source = (f"checkpoint {self.resumed_from} ({self.net.trials} trials)"
+                  if self.resumed_from else "initial state")
+        self.pub_resumed = self.create_publisher(TimeReference, TOPIC_LEARNER_RESUMED,
+                                                 READY_QOS, event_callbacks=PUBLISHER_EVENTS)
+        self.pub_resumed.publish(TimeReference(header=Header(stamp=self.started),
+                                               time_ref=key_to_stamp(last), source=source))
+
+    def _on_continue_at(self, msg: TimeReference) -> None:
+        if self.early is None or msg.header.stamp != self.started:
+            return  # continued already, or the answer to another start
+        self.continue_at = stamp_key(msg.time_ref)
+        if self.continue_at in self.early:  # it came before the answer
+            pose = self.early[self.continue_at]
+            self._continue(self.continue_at)
+            if pose is not None:
+                self._on_new_target(self.continue_at, *pose)
+
+    def _early_target(self, key: int) -> None:
+        """Any target before this start is continued: the one the trial clock continues at
+        ends the wait (the targets after it in the topic's order were sent after the clock's
+        answer); before the answer, each stamp seen is remembered (None: answered from the
+        kept actions), since it may be that one."""
+        if key == self.continue_at:
+            self._continue(key)
+        elif self.continue_at is None and (key == self.pending_key or key in self.answered):
+            self._keep_early(key, None)
+
+    def _keep_early(self, key: int, pose: tuple | None) -> None:
+        """A target before the trial clock's answer is kept; after the answer, a new one that is
+        not the trial it names was sent before the clock knew of this start."""
+        if self.continue_at is not None:
+            self._drop_early(key)
+            return
+        self.early[key] = pose
+        if len(self.early) > EARLY_TARGETS:
+            key, pose = self.early.popitem(last=False)
+            if pose is not None:
+                self._drop_early(key)
+
+    def _continue(self, key: int) -> None:
+        """The trial clock's target `key` has come: every later target was sent after it had
+        heard of this start."""
+        for other, pose in self.early.items():
+            if other != key and pose is not None:
+                self._drop_early(other)
+        self.early = None
+        self.get_logger().info(f"trial {self.net.trials}: continuing at stamp {key}")
+
+    def _drop_early(self, key: int) -> None:
+        self.dropped.drop("target_before_continue", f"stamp {key} was sent before the trial "
+                          "clock knew of this learner's start")
 
     def _act(self, key: int, pos: np.ndarray, quat: np.ndarray) -> None:
         self._apply_staged()

@@ -6,6 +6,11 @@ after the reward for trial k; re-sends trial k with the same stamp after `reward
 Exits 0 when every trial has been rewarded. With `progress_path` it logs every trial's stamp
 (before sending) and reward, and a restarted publisher resumes the run from the log
 (io/progress_log.py).
+
+A learner's start (`learner/resumed`: the last trial its state has learned) is answered on
+`learner/continue_at` with the stamp of the trial after it, and the clock goes back there: the
+trials since are sent again with their stamps, and the run stays the one it would have been
+(docs/spec.md §4). Restarts, rewinds and resumes are events on /diagnostics.
 """
 
 from __future__ import annotations
@@ -13,13 +18,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from sensor_msgs.msg import JointState, TimeReference
+from std_msgs.msg import Bool, Header
 
 from ..core import DEFAULT_TRIALS
 from ..core.datasets import generate_dataset
@@ -28,7 +33,7 @@ from ..errors import SsrlError
 from ..io.cdr import encode_pose_stamped
 from ..io.progress_log import ProgressLog
 from .diagnostics import status_array
-from .messages import BadMessage, DropCounter, joint_codec, parse_reward
+from .messages import BadMessage, DropCounter, joint_codec, key_to_stamp, parse_reward, stamp_key
 from .parameters import declare, declare_phase_parameters, declare_robot, declare_run_parameters
 from .spin import run_node
 from .topics import (
@@ -36,7 +41,9 @@ from .topics import (
     QOS,
     READY_QOS,
     SUBSCRIPTION_EVENTS,
+    TOPIC_CONTINUE_AT,
     TOPIC_DIAGNOSTICS,
+    TOPIC_LEARNER_RESUMED,
     TOPIC_RECORDER_READY,
     TOPIC_REWARD,
     TOPIC_TARGET,
@@ -140,7 +147,10 @@ class TargetPublisher(Node):
         self.done = Future()
         self.log = None
         self.resumed_at = None
-        self.syncing = False  # re-sending the last rewarded trial of a resumed run
+        self.starts: set[int] = set()  # the learner starts answered (learner/resumed stamps)
+        self.events: list[dict] = []  # restarts, rewinds: each also a status on /diagnostics
+        self._events_published = 0
+        self.rewound = 0  # trials sent again after rewinds
         self.recorder_ready = not self.wait_for_recorder
         self._waiting_said = time.monotonic()
 
@@ -157,13 +167,15 @@ class TargetPublisher(Node):
     def _resume(self, progress, path: str) -> None:
         """Continue from the progress log's next trial."""
         self.stamps[:], self.rewards[:] = progress.stamps, progress.rewards
+        self.starts = set(progress.starts)
         self.k = self.resumed_at = progress.next_trial
         self.get_logger().info(f"resuming from {path} at trial {self.k}")
+        self._event("resumed", f"target_publisher restarted at trial {self.k} and resumed from "
+                    f"its progress log", node="target_publisher", at_trial=self.k)
         if 0 < self.k < self.trials:
             # A learner stopped with it can have missed that reward (still pending) or be one
             # trial ahead of the log: re-sent first, it re-synchronises both.
             self.k -= 1
-            self.syncing = True
 
     def _create_publishers(self) -> None:
         self.pub_joints = self.create_publisher(JointState, TOPIC_TARGET_JOINTS, QOS,
@@ -172,6 +184,8 @@ class TargetPublisher(Node):
                                                 event_callbacks=PUBLISHER_EVENTS)
         self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, 10,
                                               event_callbacks=PUBLISHER_EVENTS)
+        self.pub_continue = self.create_publisher(TimeReference, TOPIC_CONTINUE_AT, READY_QOS,
+                                                  event_callbacks=PUBLISHER_EVENTS)
         self.joints_codec = joint_codec(self.joint_names)  # targets go out serialized
 
     def _create_subscriptions(self) -> None:
@@ -182,6 +196,8 @@ class TargetPublisher(Node):
         self._ready_sub = self.create_subscription(
             Bool, TOPIC_RECORDER_READY, self._on_recorder_ready, READY_QOS,
             event_callbacks=SUBSCRIPTION_EVENTS) if self.wait_for_recorder else None
+        self.create_subscription(TimeReference, TOPIC_LEARNER_RESUMED, self._on_learner_start,
+                                 READY_QOS, event_callbacks=SUBSCRIPTION_EVENTS)
 
     # -- parameters -------------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -227,17 +243,22 @@ class TargetPublisher(Node):
         self._waiting_said = now
         self.get_logger().info(f"trial {self.k} waits for {'; '.join(missing)}")
 
-    def _send(self, resend: bool) -> None:
-        k = self.k
-        now = time.monotonic()
-        if not resend:
+    def _stamp(self, k: int) -> int:
+        """Trial k's stamp, given (and logged) the first time it is needed."""
+        key = int(self.stamps[k])
+        if not key:
             key = max(self.get_clock().now().nanoseconds, 1)  # 0 means "never sent" in logs
             if k > 0 and key <= self.stamps[k - 1]:
                 key = int(self.stamps[k - 1]) + 1  # stamps strictly increase
             self.stamps[k] = key
             if self.log is not None:
                 self.log.sent(k, key)  # before it goes out: a restart re-sends this stamp
-        key = int(self.stamps[k])
+        return key
+
+    def _send(self, resend: bool) -> None:
+        k = self.k
+        now = time.monotonic()
+        key = self._stamp(k)
         self.pub_joints.publish(self.joints_codec.encode(
             key, self.data.joints[k, : self.kind.n_joints].tolist()))
         self.pub_target.publish(encode_pose_stamped(
@@ -266,17 +287,14 @@ class TargetPublisher(Node):
         if not self.waiting or key != int(self.stamps[self.k]):
             self.dropped.drop("stale_reward")  # a duplicate or a reward for an earlier trial
             return
-        if self.syncing:  # its reward is in the log already
-            self.syncing = False
-            if r != self.rewards[self.k]:
-                self.get_logger().warn(
-                    f"trial {self.k} re-sent on resume got reward {r!r}, the progress log has "
-                    f"{self.rewards[self.k]!r}: the learner did not resume from the state that "
-                    "answered it; keeping the logged reward")
-        else:
-            self.rewards[self.k] = r
-            if self.log is not None:
-                self.log.rewarded(self.k, r)
+        before = self.rewards[self.k]
+        if before == before and r != before:  # rewarded before a restart or a rewind
+            self.get_logger().warn(
+                f"trial {self.k} sent again got reward {r!r}, it had {before!r}: a node did not "
+                "resume from the state that answered it; the run is not the same any more")
+        self.rewards[self.k] = r
+        if self.log is not None:
+            self.log.rewarded(self.k, r)
         self.k += 1
         self.waiting = False
         tenth = self.trials // 10
@@ -293,8 +311,64 @@ class TargetPublisher(Node):
         self._send_next()
 
     def _send_next(self) -> None:
-        # a resumed trial that was sent before goes out again with its stamp: a re-send
-        self._send(resend=bool(self.stamps[self.k]))
+        self._send(resend=False)
+
+    # -- a learner's start ----------------------------------------------------------------
+    def _on_learner_start(self, msg: TimeReference) -> None:
+        """Answer a learner's start with the trial after the last one its state has learned,
+        and go back there (once per start: a latched start already answered is not again)."""
+        start, last = stamp_key(msg.header.stamp), stamp_key(msg.time_ref)
+        if start in self.starts or self.done.done():
+            return
+        if self.open_loop_hz > 0:  # the open loop goes on: the learner joins it
+            self._answer(start, min(self.k, self.trials - 1))
+            return
+        after = np.flatnonzero(self.stamps == last) if last else np.array([-1])
+        k = int(after[0]) + 1 if after.size else -1
+        if not 0 <= k <= min(self.k + 1, self.trials - 1):
+            self.get_logger().error(f"a learner resumed after stamp {last}, which is not a trial "
+                                    f"of this run up to trial {self.k}: not answered")
+            self.dropped.drop("learner_start_unknown")
+            return
+        # k = self.k + 1: it has learned the trial we wait for (its reward reached it only)
+        at = self.k
+        back = max(0, at - k)
+        self._answer(start, k)
+        if at > 0 or k > 0:
+            self.rewound += back
+            self._event("rewound", f"learner restarted at trial {at} and resumed from "
+                        f"{msg.source} at trial {k}; the protocol rewound {back} trials",
+                        node="learner", at_trial=at, resumed_at=k, rewound=back,
+                        source=msg.source)
+        if k <= at:
+            self.k = k
+            if self.started:
+                self._send_next()  # at once: no re-send timeout to wait for
+
+    def _answer(self, start: int, k: int) -> None:
+        """Say on learner/continue_at that the learner of `start` goes on at trial k (logged
+        before it goes out)."""
+        key = self._stamp(k)
+        if self.log is not None:
+            self.log.continued(k, start)
+        self.starts.add(start)
+        self.pub_continue.publish(TimeReference(header=Header(stamp=key_to_stamp(start)),
+                                                time_ref=key_to_stamp(key),
+                                                source="target_publisher"))
+
+    def _event(self, event: str, text: str, **values) -> None:
+        """A restart, a resume or a rewind: logged, and a status of its own on /diagnostics
+        (level WARN, the text as its message) once the run has started."""
+        self.get_logger().warn(text)
+        self.events.append(dict(values, event=event, text=text))
+        if self.started:
+            self._publish_events()
+
+    def _publish_events(self) -> None:
+        for values in self.events[self._events_published:]:
+            self.pub_diag.publish(status_array(self, "target_publisher", values["text"],
+                                               values, DiagnosticStatus.WARN))
+        self._events_published = len(self.events)
 
     def _on_timer(self) -> None:
         now = time.monotonic()
@@ -335,6 +409,7 @@ class TargetPublisher(Node):
             self._publish_progress(now)
 
     def _publish_progress(self, now: float) -> None:
+        self._publish_events()
         done = self.rewards[: self.k]
         recent = self.rewards[self._last_progress_k: self.k]
         values = {"kind": self.kind.name, "trial": self.k, "trials": self.trials,
@@ -342,7 +417,9 @@ class TargetPublisher(Node):
                   "phase": "A" if self.k < self.data.change else "B",
                   "mean_reward": float(np.nanmean(done)) if done.size else float("nan"),
                   "recent_mean_reward": float(np.nanmean(recent)) if recent.size else
-                  float("nan"), "resends": self.resends, "elapsed_s": now - self.first_sent_at}
+                  float("nan"), "resends": self.resends, "elapsed_s": now - self.first_sent_at,
+                  "learner_starts": len(self.starts), "rewound_trials": self.rewound,
+                  "events": len(self.events)}
         values.update(self.dropped.as_values())
         self.pub_diag.publish(status_array(self, "target_publisher",
                                            "done" if self.k == self.trials else "running",
@@ -359,7 +436,7 @@ class TargetPublisher(Node):
             np.savez(self.rewards_out, rewards=self.rewards, stamps=self.stamps,
                      wall_time_s=wall, resends=self.resends, kind=self.kind.name,
                      seed=self.seed, run=self.run, change=self.data.change,
-                     resumed_at=first)
+                     resumed_at=first, rewound=self.rewound, events=len(self.events))
         c = self.data.change
         resumed = f" (resumed at trial {first})" if self.resumed_at is not None else ""
         self.get_logger().info(
@@ -367,7 +444,8 @@ class TargetPublisher(Node):
             f"({(self.trials - first) / wall:.0f} trials/s), mean reward "
             f"{np.nanmean(self.rewards):.4f} (phase A "
             f"{np.nanmean(self.rewards[:c]):.4f}, B {np.nanmean(self.rewards[c:]):.4f}), "
-            f"{self.resends} re-sends, {int(np.isnan(self.rewards).sum())} unrewarded")
+            f"{self.resends} re-sends, {self.rewound} trials sent again after rewinds, "
+            f"{int(np.isnan(self.rewards).sum())} unrewarded")
         if self.log is not None:
             self.log.close()
         self.timer.cancel()

@@ -19,6 +19,13 @@ TOPIC_ACTION = "action"
 TOPIC_REWARD = "reward"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_RECORDER_READY = "recorder/ready"
+# A learner's start and the trial clock's answer (docs/spec.md §4, a crash changes no result):
+# both sensor_msgs/TimeReference, latched. `learner/resumed`: header.stamp = when this learner
+# started (it names the start), time_ref = the stamp of the last trial its state has learned
+# (0: none), source = what it resumed from. `learner/continue_at`: header.stamp = the start
+# answered, time_ref = the stamp of the trial the learner learns next.
+TOPIC_LEARNER_RESUMED = "learner/resumed"
+TOPIC_CONTINUE_AT = "learner/continue_at"
 REWARD_NAME = "reward"
 
 # Reliable, volatile. The lockstep protocol keeps only a few messages in flight, but a reliable
@@ -26,8 +33,8 @@ REWARD_NAME = "reward"
 # chunk being compressed, a busy CPU) must not lose any, so the queue holds ~1 s of trials.
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                  history=HistoryPolicy.KEEP_LAST, depth=1000)
-# Latched (transient local): a target publisher that starts after the recorder said it was ready
-# still gets the message.
+# Latched (transient local): a node that starts after the message was sent still gets it (a
+# target publisher the recorder's ready message, a learner the trial clock's answer).
 READY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, depth=1)
 

@@ -66,6 +66,24 @@ def test_a_complete_log(tmp_path):
     assert read_progress(path, HEADER, 2).next_trial == 2
 
 
+def test_a_rewind_moves_the_resume_point_back_and_names_the_start(tmp_path):
+    """A learner's start answered with trial 1 ("w"): the clock goes on from there although
+    trials 1 and 2 have rewards; their rewards, logged again, move it on one at a time."""
+    path = tmp_path / "p.log"
+    log, _ = ProgressLog.open(path, HEADER, 5)
+    for k in range(3):
+        log.sent(k, 10 + k)
+        log.rewarded(k, 0.5)
+    log.continued(1, 777)
+    log.close()
+    p = read_progress(path, HEADER, 5)
+    assert p.next_trial == 1 and p.starts == {777} and p.rewards[:3].tolist() == [0.5] * 3
+    log2, _ = ProgressLog.open(path, HEADER, 5)
+    log2.rewarded(1, 0.5)
+    log2.close()
+    assert read_progress(path, HEADER, 5).next_trial == 2
+
+
 @pytest.mark.parametrize("content, message", [
     ("hello\n", "not an ssrl_ros progress log"),
     ('# ssrl_ros progress 1 {"kind": "3x3", "run": 0, "seed": 3, "trials": 5}\n',

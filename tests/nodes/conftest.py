@@ -123,6 +123,7 @@ class Probe:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.status: dict[str, dict[str, str]] = {}
+        self._kept = []
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
 
     def _on_diag(self, msg) -> None:
@@ -145,6 +146,23 @@ class Probe:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.05)
+
+    def continue_learner(self, key: int, timeout: float = 30.0) -> None:
+        """Answer a learner's start as the trial clock does: it goes on at the trial of stamp
+        `key` (learner/continue_at)."""
+        from sensor_msgs.msg import TimeReference
+
+        from ssrl_ros.nodes.messages import key_to_stamp
+        from ssrl_ros.nodes.topics import READY_QOS, TOPIC_CONTINUE_AT, TOPIC_LEARNER_RESUMED
+
+        starts = []
+        sub = self.node.create_subscription(TimeReference, TOPIC_LEARNER_RESUMED, starts.append,
+                                            READY_QOS)
+        self.spin_until(lambda: starts, timeout, "the learner's start")
+        self.node.destroy_subscription(sub)
+        pub = self.node.create_publisher(TimeReference, TOPIC_CONTINUE_AT, READY_QOS)
+        pub.publish(TimeReference(header=starts[-1].header, time_ref=key_to_stamp(key)))
+        self._kept.append(pub)  # latched: it must outlive this call
 
     def set_parameters(self, node: str, **values):
         from rcl_interfaces.srv import SetParameters

@@ -1,6 +1,5 @@
 """Fault injection on real processes: a learner killed and resumed from its checkpoint."""
 
-import shutil
 import signal
 import time
 from pathlib import Path
@@ -10,8 +9,6 @@ import pytest
 
 from ssrl_ros.core.engine import prepare_run
 from ssrl_ros.core.network import Network
-from ssrl_ros.core.robot import puma560
-from ssrl_ros.core.task import from_unit, joint_reward
 
 # a paced target publisher with a short re-send timeout and frequent progress
 PACED = dict(max_rate_hz=300.0, reward_timeout_s=0.3, progress_period_s=0.05)
@@ -48,53 +45,33 @@ def interrupt_and_restart(launch, probe, nodes, kind, tp_args, learner_args, rem
     return tp
 
 
-def continue_offline(ck, data, start, trials):
-    """Rewards of the checkpointed network fed trials start.. (the learner node's loop)."""
-    net = Network.load(ck)
-    J = data.kind.n_joints
-    lo, hi = puma560().lower[:J].copy(), puma560().upper[:J].copy()
-    q = np.empty(J)
-    out = []
-    for k in range(start, trials):
-        from_unit(net.act(data.inputs[k]), lo, hi, q)
-        out.append(joint_reward(data.joints[k, :J], q, lo, hi))
-        net.learn(out[-1])
-    return np.array(out)
-
-
 def test_learner_killed_and_resumed_from_its_checkpoint(launch, probe, tmp_path):
-    trials, kind, seed = 800, "6x6", 7
+    """SIGKILL between two checkpoints, then restarted with the same arguments: the trial clock
+    goes back to the checkpoint's trial, and the run is the uninterrupted one, bit for bit."""
+    from ssrl_ros.core.engine import simulate
+
+    trials, kind, seed = 1200, "3x3", 7
     ck = tmp_path / "learner.npz"
     out = tmp_path / "rewards.npz"
-    learner_args = dict(seed=seed, checkpoint_path=str(ck), checkpoint_every=25)
+    learner_args = dict(seed=seed, checkpoint_path=str(ck), checkpoint_every=100,
+                        diagnostics_period_s=0.2)
     launch("reward", kind)
     learner = launch("learner", kind, **learner_args)
     tp = launch("target_publisher", kind, trials=trials, seed=seed, rewards_out=str(out),
-                **PACED)
-    kill_at(probe, learner.proc, 300)
-    probe.spin_for(0.1)
-    seen_at_kill = int(probe.get("target_publisher", "trial"))
-    saved = tmp_path / "at_kill.npz"
-    shutil.copy(ck, saved)  # the last checkpoint before the kill (written atomically)
-    at_kill = Network.load(saved).trials
-    assert 250 <= at_kill <= trials - 150 and at_kill % 25 == 0  # killed mid-run
+                **dict(PACED, reward_timeout_s=0.5))
+    kill_at(probe, learner.proc, 350)
+    at_kill = Network.load(ck).trials  # the last checkpoint before the kill (atomic)
+    assert 300 <= at_kill <= trials - 500 and at_kill % 100 == 0  # killed mid-run
     resumed = launch("learner", kind, **learner_args)
     assert tp.wait(120) == 0, tp.text()
-    assert "resumed from" in resumed.text()
-    rewards = np.load(out)["rewards"]
-    assert np.all(np.isfinite(rewards)) and rewards.size == trials  # every trial rewarded
-    # Trials at_kill..K-1 were learned by the killed learner after its last checkpoint; from
-    # K, the first trial the resumed learner answered, the run must equal an uninterrupted run
-    # of the checkpointed network fed trials K.. (and no other K may fit).
-    data = prepare_run(kind, trials, seed, 0).dataset
-    fits = [k for k in range(at_kill, seen_at_kill + 40)
-            if np.array_equal(continue_offline(saved, data, k, trials), rewards[k:])]
-    assert len(fits) == 1, fits
-    first = fits[0]
-    assert seen_at_kill - 2 <= first <= seen_at_kill + 30, (first, seen_at_kill)
-    # no double update: the resumed learner learned each remaining trial once
-    probe.spin_until(lambda: probe.get("learner", "trial") == str(at_kill + trials - first), 20,
-                     "the resumed learner's count")
+    assert f"resumed from {ck} at trial {at_kill}" in resumed.text()
+    assert f"resumed from checkpoint {ck} ({at_kill} trials) at trial {at_kill}" in tp.text()
+    result = np.load(out)
+    assert int(result["rewound"]) >= 1  # it did go back
+    np.testing.assert_array_equal(result["rewards"],
+                                  simulate(prepare_run(kind, trials, seed, 0), "SSin").rewards)
+    # no double update: the resumed learner learned each trial after its checkpoint once
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
 
 
 def test_lossy_middleware_every_trial_learned_once(launch, probe, tmp_path):

@@ -52,6 +52,7 @@ def test_bad_messages_are_dropped_and_counted(launch, probe):
                      "nodes up")
     names = puma560().joint_names
     key = 1_000_000_000_000
+    probe.continue_learner(key)  # the probe is the trial clock
 
     # the learner: bad poses and rewards with no pending action
     pub_target.publish(pose(key, xyz=(math.nan, 0, 0)))
