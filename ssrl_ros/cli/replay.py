@@ -47,6 +47,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             run = load_run(args.file)
         for w in caught:
             print(f"replay: warning: {w.message}", file=sys.stderr)
+        from ..report.recordings import happenings
+
+        for line in happenings(run):
+            print(f"replay: {line}", file=sys.stderr)
         kind = get_kind(args.kind or run.kind or "")
         if run.joints.shape[1] != kind.n_joints or np.isnan(run.joints).any():
             raise SsrlError(f"{args.file}: target_joints do not fit kind {kind.name} "

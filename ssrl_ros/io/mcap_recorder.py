@@ -107,6 +107,7 @@ class McapRecorder:
         self._writer = ChunkedWriter(self._file, chunk_size=self._chunk_size)
         self._writer.start(profile=PROFILE, library=f"ssrl_ros {__version__} recorder")
         self._write_bag_metadata(self._writer, 0, 0)
+        self._file.flush()  # a kill from here on leaves a file known as a recording
         return self
 
     def _write_bag_metadata(self, writer: ChunkedWriter, start_ns: int, end_ns: int) -> None:
@@ -171,6 +172,10 @@ class McapRecorder:
                                  sequence=self._seq[channel] & 0xFFFFFFFF)
         self._seq[channel] += 1
         self.messages += 1
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A Metadata record of the file's own (besides rosbag2's)."""
+        self._writer.add_metadata(name, data)
 
     def flush(self) -> None:
         """Close the open chunk and push everything to the OS."""

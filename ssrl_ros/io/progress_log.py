@@ -36,6 +36,7 @@ class Progress:
     rewards: np.ndarray  # float per trial, NaN = not rewarded
     next_trial: int  # where the clock goes on: after the last reward, or at the last rewind
     starts: set[int] = field(default_factory=set)  # the learner starts answered
+    last_start: tuple[int, int] | None = None  # (trial, start) of the last answer
 
 
 class ProgressLog:
@@ -124,6 +125,7 @@ def _apply(progress: Progress, line: str, trials: int) -> None:
     elif tag == "w":
         progress.next_trial = k
         progress.starts.add(int(value))
+        progress.last_start = (k, int(value))
     elif progress.stamps[k] == 0:
         raise ValueError(f"a reward for trial {k} that was never sent")
     else:

@@ -353,7 +353,8 @@ class Learner(Node):
             self.pub_action.publish(self.pending_msg)
 
     def _publish_diagnostics(self) -> None:
-        values = {"trial": self.net.trials, "updates": self.net.trials,
+        values = {"started": stamp_key(self.started), "trial": self.net.trials,
+                  "updates": self.net.trials,
                   "rule": self.net.rule, "rule_since_trial": self.rule_since,
                   "r_hat": self.net.r_hat, "mean_sigma": float(self.net.params.S.mean()),
                   "answered_resends": self.answered_resends,

@@ -6,7 +6,10 @@ the time the recorder takes the message (rclpy's EventsExecutor cannot hand over
 time, see spin.make_executor; rosbag2 too wrote the receive time into both before it recorded
 send times). Chunks are closed and flushed every `flush_period_s`, so a killed
 recorder loses at most about that much; SIGINT/SIGTERM finish the file (summary, statistics,
-index). An existing file is never overwritten. A write error (e.g. a full disk) stops the
+index). An existing file is never overwritten: a recorder started again on a recording that a
+kill cut short continues into its next part (`run.1.mcap`, ...; io/recording.py), whose
+`ssrl_ros` metadata names the part it continues; what was sent while no recorder ran is not
+recorded (the readers count the trials missing). A write error (e.g. a full disk) stops the
 recording with one error line and leaves what was written readable; the node keeps running so
 the run itself is unaffected.
 
@@ -39,6 +42,7 @@ from std_msgs.msg import Bool
 from ..io import cdr
 from ..io.mcap_recorder import McapRecorder, qos_yaml
 from ..io.msgdefs import type_hash
+from ..io.recording import next_part
 from .parameters import declare, declare_robot
 from .spin import run_node
 from .topics import (
@@ -47,12 +51,14 @@ from .topics import (
     READY_QOS,
     SUBSCRIPTION_EVENTS,
     TOPIC_ACTION,
+    TOPIC_CONTINUE_AT,
+    TOPIC_LEARNER_RESUMED,
     TOPIC_RECORDER_READY,
     TOPIC_TARGET_JOINTS,
 )
 
 DEFAULT_TOPICS = ["target", "target_joints", "action", "reward", "/diagnostics",
-                  "/parameter_events"]
+                  "/parameter_events", TOPIC_LEARNER_RESUMED, TOPIC_CONTINUE_AT]
 PROTOCOL_TOPICS = ("target", "target_joints", "action", "reward")
 
 # Types of the run's own topics: subscribed at once, before any publisher is discovered.
@@ -60,8 +66,11 @@ KNOWN_TYPES = {"target": "geometry_msgs/msg/PoseStamped",
                "target_joints": "sensor_msgs/msg/JointState",
                "action": "sensor_msgs/msg/JointState", "reward": "sensor_msgs/msg/JointState",
                "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-               "/parameter_events": "rcl_interfaces/msg/ParameterEvent"}
+               "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+               TOPIC_LEARNER_RESUMED: "sensor_msgs/msg/TimeReference",
+               TOPIC_CONTINUE_AT: "sensor_msgs/msg/TimeReference"}
 TOPIC_TF, TOPIC_ROBOT_DESCRIPTION = "/tf", "/robot_description"
+FOREIGN_QOS = QoSProfile(depth=1000)  # rclpy's defaults otherwise: reliable, volatile
 # what the recording says was offered on its own two topics: tf2_ros's broadcaster QoS, and
 # robot_state_publisher's latched description
 TF_QOS = {"history": "keep_last", "depth": 100, "reliability": "reliable",
@@ -109,7 +118,11 @@ class Recorder(Node):
         if not self.output:
             self.output = time.strftime("runs/recording_%Y%m%d_%H%M%S.mcap")
         os.makedirs(os.path.dirname(os.path.abspath(self.output)), exist_ok=True)
+        self.output, continues = (str(p) if p else None for p in next_part(self.output))
         self.rec = McapRecorder(self.output).start()
+        if continues:
+            self.rec.add_metadata("ssrl_ros", {"continues": os.path.basename(continues)})
+            self.get_logger().warn(f"{continues} was cut short: continuing in {self.output}")
         self.track = None
         self.arm_topics: dict[str, int] = {}
         if arms:
@@ -165,10 +178,12 @@ class Recorder(Node):
         if not self.is_ready and self.ready():
             self.is_ready = True
             self.pub_ready.publish(Bool(data=True))
+            self.get_logger().info("ready: every protocol topic it records has matched")
 
     def _subscribe(self, name: str, type_name: str) -> None:
-        qos = QOS if name not in ("/diagnostics", "/parameter_events") else QoSProfile(
-            depth=1000)
+        qos = {self.resolve_topic_name(t): q for t, q in (
+            (TOPIC_LEARNER_RESUMED, READY_QOS), (TOPIC_CONTINUE_AT, READY_QOS),
+            ("/diagnostics", FOREIGN_QOS), ("/parameter_events", FOREIGN_QOS))}.get(name, QOS)
         arm = self.arm_topics.get(name)
         callback = (functools.partial(self._on_message, name, type_name) if arm is None
                     else functools.partial(self._on_arm, name, type_name, arm))

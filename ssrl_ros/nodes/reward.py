@@ -60,6 +60,7 @@ class RewardNode(Node):
         self.targets: OrderedDict[int, np.ndarray] = OrderedDict()
         self.waiting: OrderedDict[int, tuple[float, np.ndarray]] = OrderedDict()
         self.scored: OrderedDict[int, tuple[np.ndarray, float]] = OrderedDict()
+        self.started = self.get_clock().now().nanoseconds  # tells a restart in a recording
         self.count = 0
         self.repeats = 0
         self.dropped = DropCounter(self.get_logger())
@@ -152,7 +153,8 @@ class RewardNode(Node):
 
     def _publish_diagnostics(self) -> None:
         recent = float(np.mean(self.err_recent)) if self.err_recent else float("nan")
-        values = {"scored": self.count, "repeated_actions": self.repeats,
+        values = {"started": self.started, "scored": self.count,
+                  "repeated_actions": self.repeats,
                   "position_error_m_last": self.last_err,
                   "position_error_m_recent_mean": recent,
                   "position_error_m_mean": self.err_sum / self.count if self.count else

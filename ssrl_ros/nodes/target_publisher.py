@@ -71,6 +71,8 @@ class TargetPublisher(Node):
         if progress_path:
             self._open_progress_log(progress_path, layout, replay)
         self._create_publishers()
+        if self.last_answer is not None:  # it may not have gone out before a kill
+            self._publish_answer(*self.last_answer)
         self._create_subscriptions()
         self.timer = self.create_timer(0.005, self._on_timer)
         self.get_logger().info(
@@ -148,6 +150,7 @@ class TargetPublisher(Node):
         self.log = None
         self.resumed_at = None
         self.starts: set[int] = set()  # the learner starts answered (learner/resumed stamps)
+        self.last_answer: tuple[int, int] | None = None  # (start, stamp) last answered
         self.events: list[dict] = []  # restarts, rewinds: each also a status on /diagnostics
         self._events_published = 0
         self.rewound = 0  # trials sent again after rewinds
@@ -168,6 +171,9 @@ class TargetPublisher(Node):
         """Continue from the progress log's next trial."""
         self.stamps[:], self.rewards[:] = progress.stamps, progress.rewards
         self.starts = set(progress.starts)
+        if progress.last_start is not None:
+            k, start = progress.last_start
+            self.last_answer = (start, int(self.stamps[k]))
         self.k = self.resumed_at = progress.next_trial
         self.get_logger().info(f"resuming from {path} at trial {self.k}")
         self._event("resumed", f"target_publisher restarted at trial {self.k} and resumed from "
@@ -332,14 +338,14 @@ class TargetPublisher(Node):
             return
         # k = self.k + 1: it has learned the trial we wait for (its reward reached it only)
         at = self.k
-        back = max(0, at - k)
         self._answer(start, k)
-        if at > 0 or k > 0:
-            self.rewound += back
-            self._event("rewound", f"learner restarted at trial {at} and resumed from "
-                        f"{msg.source} at trial {k}; the protocol rewound {back} trials",
-                        node="learner", at_trial=at, resumed_at=k, rewound=back,
-                        source=msg.source)
+        if at == k == 0:
+            return  # the run's first learner
+        back = max(0, at - k)
+        self.rewound += back
+        self._event("rewound", f"learner restarted at trial {at} and resumed from {msg.source} "
+                    f"at trial {k}; the protocol rewound {back} trials", node="learner",
+                    at_trial=at, resumed_at=k, rewound=back, source=msg.source)
         if k <= at:
             self.k = k
             if self.started:
@@ -352,6 +358,10 @@ class TargetPublisher(Node):
         if self.log is not None:
             self.log.continued(k, start)
         self.starts.add(start)
+        self._publish_answer(start, key)
+
+    def _publish_answer(self, start: int, key: int) -> None:
+        self.last_answer = (start, key)
         self.pub_continue.publish(TimeReference(header=Header(stamp=key_to_stamp(start)),
                                                 time_ref=key_to_stamp(key),
                                                 source="target_publisher"))
@@ -430,6 +440,7 @@ class TargetPublisher(Node):
         if self.done.done():
             return
         wall = max(time.monotonic() - self.first_sent_at, 1e-9)
+        self._events_published = 0  # every event again: a recorder may have been down at one
         self._publish_progress(time.monotonic())
         first = self.resumed_at or 0  # trials run by this process: first..trials-1
         if self.rewards_out:

@@ -23,6 +23,37 @@ def summary_rows(run: RecordedRun) -> dict[str, float]:
     return out
 
 
+def happenings(run: RecordedRun) -> list[str]:
+    """What happened to the run besides its trials, one sentence each: the trial clock's events
+    (restarts, rewinds), the nodes' starts, the recorder's parts and what they lost, re-sends,
+    repeated messages and drops."""
+    lines = [e["text"] for e in run.events if "text" in e]
+    for node, n in sorted(run.starts.items()):
+        if n > 1:
+            lines.append(f"{node} started {n} times ({n - 1} restarts)")
+    if len(run.parts) > 1:
+        lines.append(f"the recorder restarted {len(run.parts) - 1} times: "
+                     f"{len(run.parts)} files")
+    for part in run.parts:
+        if part.cut:
+            lost = f", its last {part.unread} bytes unreadable" if part.unread else ""
+            lines.append(f"{part.path.name} was cut short (its recorder killed): readable up to "
+                         f"its last whole chunk, {part.messages} messages{lost}")
+    expected = int(run.progress.get("trials", 0) or 0)
+    if expected > run.trials:
+        lines.append(f"{expected - run.trials} of {expected} trials not recorded")
+    if run.repeats:
+        lines.append("messages of trials sent again (one per trial stamp is used): "
+                     + ", ".join(f"{t} {n}" for t, n in sorted(run.repeats.items())))
+    counted = {"re-sends": run.progress.get("resends", "0"),
+               "trials sent again after rewinds": run.progress.get("rewound_trials", "0"),
+               "dropped by the trial clock": run.progress.get("dropped_total", "0")}
+    said = [f"{name} {n}" for name, n in counted.items() if n not in ("0", "")]
+    if said:
+        lines.append(", ".join(said))
+    return lines
+
+
 def _plot(ax, run: RecordedRun, label: str) -> None:
     window = max(1, run.trials // 200)
     r = np.nan_to_num(run.rewards, nan=np.nanmean(run.rewards))
@@ -59,6 +90,10 @@ def write_recording_report(runs: list[RecordedRun], out: Path) -> list[Path]:
         missing = int(np.isnan(run.rewards).sum())
         if missing:
             lines.append(f"|  | ({missing} trials without a recorded reward) | | | | | | |")
+    for name, run in zip(names, runs, strict=True):
+        said = happenings(run)
+        if said:
+            lines += ["", f"## What happened in {name}", ""] + [f"- {x}" for x in said]
     (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     written.append(out / "summary.md")
     for name, run in zip(names, runs, strict=True):

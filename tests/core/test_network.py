@@ -92,3 +92,38 @@ def test_extra_state_is_saved_with_the_network(tmp_path):
     back = Network.load(tmp_path / "ck.npz")
     assert back.extra == net.extra
     assert Network(6, 6).extra == {}
+
+
+def test_a_kill_during_a_checkpoint_write_leaves_the_previous_checkpoint(tmp_path):
+    """A process that does nothing but write checkpoints, SIGKILLed at random moments: the
+    checkpoint always loads, whole, as one that process had written (it is written to a
+    temporary file and renamed); at least one kill landed in a write (a temporary left)."""
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    path = tmp_path / "ck.npz"
+    writer = (  # a large network: each write takes milliseconds; trials counts the writes
+        "import sys\nfrom ssrl_ros.core.network import Network\n"
+        "net = Network(30, 3, hidden_units=3000)\n"
+        "while True:\n    net.trials += 1\n    net.save(sys.argv[1])\n")
+    rng = random.Random(5)
+    cut = 0
+    for _ in range(12):
+        proc = subprocess.Popen([sys.executable, "-c", writer, str(path)],
+                                env={"PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+        deadline = time.monotonic() + 60
+        while not path.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        before = Network.load(path).trials
+        time.sleep(rng.uniform(0.05, 0.3))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        cut += path.with_name(path.name + ".tmp").exists()
+        after = Network.load(path)  # never a torn file
+        assert after.trials >= before and after.params.V.shape == (31, 3000)
+        path.unlink()
+    assert cut >= 1

@@ -18,8 +18,9 @@ from mcap_ros2.decoder import DecoderFactory
 
 from ssrl_ros.cli.main import main as ssrl_main
 from ssrl_ros.core.engine import prepare_run, simulate
-from ssrl_ros.io.recording import TruncatedRecording, load_run, read_messages
+from ssrl_ros.io.recording import TruncatedRecording, load_run, read_messages, recording_parts
 from ssrl_ros.nodes.topics import QOS
+from ssrl_ros.report.recordings import happenings
 
 from .conftest import REPO
 
@@ -320,3 +321,42 @@ def test_recorder_never_overwrites(launch, tmp_path):
     rec = launch("recorder", output=str(path))
     assert rec.wait(60) != 0 and "never overwritten" in rec.text()
     assert path.read_bytes() == b"keep me"
+
+
+def test_recorder_killed_mid_chunk_continues_into_a_new_part(launch, probe, tmp_path):
+    """SIGKILL of a recorder with a chunk open, mid-run, then the same command again: the cut
+    file stays readable up to its last flushed chunk, the new part says which one it
+    continues, the trials while no recorder ran are counted as lost, and the report says so."""
+    trials, kind = 2400, "3x3"
+    path, out = tmp_path / "cut.mcap", tmp_path / "rewards.npz"
+    rec = launch("recorder", kind, output=str(path), flush_period_s=0.5)
+    launch("reward", kind)
+    launch("learner", kind)
+    tp = launch("target_publisher", kind, trials=trials, rewards_out=str(out),
+                wait_for_recorder=True, max_rate_hz=400.0, progress_period_s=0.05)
+    probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 700, 60, "700")
+    rec.proc.send_signal(signal.SIGKILL)
+    rec.proc.wait(10)
+    again = launch("recorder", kind, output=str(path), flush_period_s=0.5)
+    assert tp.wait(120) == 0, tp.text()
+    assert again.stop() == 0
+    part = tmp_path / "cut.1.mcap"
+    assert recording_parts(path) == [path, part]
+    assert f"{path} was cut short: continuing in {part}" in again.text()
+    reader = make_reader(io.BytesIO(part.read_bytes()))
+    assert reader.get_summary() is not None  # the new part is finished
+    assert {"continues": "cut.mcap"} in [m.metadata for m in reader.iter_metadata()]
+    stamps = np.load(out)["stamps"].tolist()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TruncatedRecording)
+        first = [stamp(m) for _, _, m in read_messages(path, topics={"/target"})]
+        run = load_run(path)
+    assert any("cut.mcap: truncated" in str(w.message) for w in caught)
+    assert first == stamps[:len(first)] and 400 < len(first) < 700  # the open chunk is lost
+    later = run.stamps[len(first):].tolist()
+    assert later == stamps[stamps.index(later[0]):]  # from its restart on, every trial
+    lost = stamps.index(later[0]) - len(first)
+    assert lost > 0 and run.parts[0].cut and not run.parts[1].cut
+    said = happenings(run)
+    assert f"{lost} of {trials} trials not recorded" in said, said
+    assert any(x.startswith("cut.mcap was cut short") for x in said), said
