@@ -17,7 +17,7 @@ TRIALS ?= 20000
 
 OLDEST := .venv-oldest
 
-.PHONY: venv baselines robots build lint test test-oldest run experiment results results-robots \
+.PHONY: venv baselines robots build lint test test-quick test-oldest run experiment results results-robots \
   tune-deep-rl moonshot replication bench clean
 
 # the baselines extra (requirements-baselines.txt: gymnasium, Stable-Baselines3, PyTorch)
@@ -64,6 +64,12 @@ lint: $(STAMP)
 ## test: set up, lint, build with colcon, run the whole suite (what CI runs)
 test: lint build
 	SSRL_INSTALL_BASE=install $(BIN)/python -m pytest -q tests
+
+## test-quick: for development (under 3 minutes): the ROS-free tests and one graph test
+QUICK := tests/core tests/io tests/cli tests/report tests/sweep tests/benchmarks tests/test_packaging.py
+test-quick: $(STAMP)
+	$(BIN)/python -m pytest -q -x -p no:cacheprovider $(QUICK) \
+	  "tests/nodes/test_graph.py::test_graph_equals_batch_engine[21x3]"
 
 ## test-oldest: the ROS-free tests with the oldest versions the requirements allow
 ## (constraints-oldest.txt: those of ROS 2 Jazzy on Ubuntu 24.04), in a venv of their own

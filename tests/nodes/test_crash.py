@@ -62,7 +62,7 @@ def test_every_node_killed_and_restarted_at_random_trials(launch, probe, tmp_pat
     assert len(run.parts) == 6 and all(p.cut for p in run.parts[:-1])  # 5 restarts
     index = {int(s): k for k, s in enumerate(result["stamps"])}
     recorded = [index[int(s)] for s in run.stamps]  # every recorded stamp is a trial's
-    assert len(recorded) > trials // 2
+    assert recorded == sorted(recorded) and recorded[-1] == trials - 1  # recorded to the end
     got = run.rewards[np.isfinite(run.rewards)]
     assert np.array_equal(got, engine[np.array(recorded)[np.isfinite(run.rewards)]])
     said = "\n".join(happenings(run))
@@ -70,3 +70,4 @@ def test_every_node_killed_and_restarted_at_random_trials(launch, probe, tmp_pat
     assert said.count("target_publisher restarted at trial") == 5, said
     assert "the recorder restarted 5 times: 6 files" in said
     assert "reward started 6 times" in said
+    assert f"{trials - len(recorded)} of {trials} trials not recorded" in said
