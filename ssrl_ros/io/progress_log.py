@@ -5,7 +5,9 @@ trials, phases). Then, per trial k, `s k stamp` is written *before* trial k is f
 `r k reward` when its reward arrives (again when a trial is sent again after a rewind), and
 `w k start` when a learner's start (its `learner/resumed` stamp) is answered with trial k, before
 the answer goes out: the clock goes on from trial k, and a restarted publisher does not answer
-that start twice. Every line is flushed to the OS at once, so a killed process (SIGKILL) loses
+that start twice. `e k {json}` is an event of the run (a restart, a rewind) at trial k, so a
+restarted publisher still knows, and re-publishes, the events of the processes before it. Every
+line is flushed to the OS at once, so a killed process (SIGKILL) loses
 nothing; a line cut short by a crash is ignored on reading.
 
 On resume the publisher first re-sends the last rewarded trial (its reward is kept from the
@@ -37,6 +39,7 @@ class Progress:
     next_trial: int  # where the clock goes on: after the last reward, or at the last rewind
     starts: set[int] = field(default_factory=set)  # the learner starts answered
     last_start: tuple[int, int] | None = None  # (trial, start) of the last answer
+    events: list[dict] = field(default_factory=list)  # restarts, rewinds, in order
 
 
 class ProgressLog:
@@ -74,6 +77,9 @@ class ProgressLog:
 
     def continued(self, trial: int, start: int) -> None:
         self._write(f"w {trial} {start}\n")
+
+    def event(self, trial: int, values: dict) -> None:
+        self._write(f"e {trial} {json.dumps(values, sort_keys=True)}\n")
 
     def _write(self, line: str) -> None:
         self._file.write(line)
@@ -116,11 +122,16 @@ def read_progress(path: Path, header: dict, trials: int) -> Progress:
 
 def _apply(progress: Progress, line: str, trials: int) -> None:
     """One record of the log (ValueError: not one)."""
-    tag, k_text, value = line.split(" ")
+    tag, k_text, value = line.split(" ", 2)
     k = int(k_text)
-    if not 0 <= k < trials or tag not in ("s", "r", "w"):
+    if not 0 <= k <= trials or tag not in ("s", "r", "w", "e") or (k == trials and tag != "e"):
         raise ValueError(line)
-    if tag == "s":
+    if tag == "e":
+        try:
+            progress.events.append(json.loads(value))
+        except json.JSONDecodeError:
+            raise ValueError(line) from None
+    elif tag == "s":
         progress.stamps[k] = int(value)
     elif tag == "w":
         progress.next_trial = k

@@ -21,6 +21,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState, TimeReference
@@ -175,6 +176,7 @@ class TargetPublisher(Node):
             k, start = progress.last_start
             self.last_answer = (start, int(self.stamps[k]))
         self.k = self.resumed_at = progress.next_trial
+        self.events = list(progress.events)  # the earlier processes', published again
         self.get_logger().info(f"resuming from {path} at trial {self.k}")
         self._event("resumed", f"target_publisher restarted at trial {self.k} and resumed from "
                     f"its progress log", node="target_publisher", at_trial=self.k)
@@ -371,13 +373,20 @@ class TargetPublisher(Node):
         (level WARN, the text as its message) once the run has started."""
         self.get_logger().warn(text)
         self.events.append(dict(values, event=event, text=text))
+        if self.log is not None:  # before it goes out: a restarted clock still knows it
+            self.log.event(self.k, self.events[-1])
         if self.started:
             self._publish_events()
 
     def _publish_events(self) -> None:
-        for values in self.events[self._events_published:]:
-            self.pub_diag.publish(status_array(self, "target_publisher", values["text"],
-                                               values, DiagnosticStatus.WARN))
+        """The events not yet published, one status each, in one message: a burst of
+        messages could outrun the publisher's history (depth 10) before a slow reader has them."""
+        pending = self.events[self._events_published:]
+        if pending:
+            arrays = [status_array(self, "target_publisher", values["text"], values,
+                                   DiagnosticStatus.WARN) for values in pending]
+            arrays[0].status = [a.status[0] for a in arrays]
+            self.pub_diag.publish(arrays[0])
         self._events_published = len(self.events)
 
     def _on_timer(self) -> None:
@@ -442,6 +451,8 @@ class TargetPublisher(Node):
         wall = max(time.monotonic() - self.first_sent_at, 1e-9)
         self._events_published = 0  # every event again: a recorder may have been down at one
         self._publish_progress(time.monotonic())
+        # delivered before the process exits (a reader's acknowledgement, or at most 2 s)
+        self.pub_diag.wait_for_all_acked(Duration(seconds=2))
         first = self.resumed_at or 0  # trials run by this process: first..trials-1
         if self.rewards_out:
             np.savez(self.rewards_out, rewards=self.rewards, stamps=self.stamps,

@@ -110,3 +110,20 @@ def test_stamps_are_int64(tmp_path):
     log.close()
     assert read_progress(path, HEADER, 5).stamps.dtype == np.int64
     assert read_progress(path, HEADER, 5).stamps[0] == 2**62
+
+
+def test_events_survive_the_process_that_logged_them(tmp_path):
+    path = tmp_path / "p.log"
+    log, _ = ProgressLog.open(path, HEADER, 5)
+    log.sent(0, 7)
+    first = {"event": "resumed", "text": "target_publisher restarted at trial 0", "at_trial": 0}
+    log.event(0, first)
+    log.rewarded(0, 0.5)
+    log.event(5, {"event": "rewound", "text": "a b  c"})  # at the end: a run complete
+    log.close()
+    p = read_progress(path, HEADER, 5)
+    assert p.events == [first, {"event": "rewound", "text": "a b  c"}] and p.next_trial == 1
+    with open(path, "a") as f:
+        f.write("e 1 {not json}\n")
+    with pytest.raises(DataFileError, match=":6: damaged progress record"):
+        read_progress(path, HEADER, 5)
