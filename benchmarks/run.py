@@ -610,7 +610,75 @@ def robots_rows(q: bool) -> None:
             f"{min(walls):.2f} s", "<= 3 s" if runs == 50 else "")
 
 
-SECTIONS = ("engine", "graph", "cli", "arms", "robots", "versus")
+ROS_TIME = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[[^\]]*\]: (.*)$")
+# what the restarted node's log says at each step of its rejoin
+REJOIN_STEPS = {"learner": (("resumed from", "checkpoint read"),
+                            ("continuing at stamp", "first trial served")),
+                "target_publisher": (("resuming from", "progress log read"),
+                                     ("peers matched", "first trial served"))}
+
+
+def _node(node: str, folder: Path, log: str, **params) -> tuple[subprocess.Popen, Path]:
+    cmd = [sys.executable, "-m", f"ssrl_ros.nodes.{node}", "--ros-args", "--params-file",
+           str(ROOT / "config" / "params.yaml"), "-p", "kind:=3x3"]
+    for k, v in params.items():
+        cmd += ["-p", f"{k}:={v}"]
+    path = folder / log
+    with open(path, "wb") as out:
+        return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT,
+                                env=dict(ENV, PYTHONUNBUFFERED="1")), path
+
+
+def rejoin(node: str, folder: Path, trials: int = 4000) -> dict[str, float]:
+    """Seconds from the restart of a SIGKILLed `node` (learner or target publisher) to each
+    step its log names, in a running three-process graph with a checkpoint and a progress log:
+    the first log line (imports and rclpy), reading its state, the first trial it serves."""
+    args = {"reward": {},
+            "learner": dict(checkpoint_path=folder / "learner.npz", checkpoint_every=100),
+            "target_publisher": dict(trials=trials, progress_path=folder / "progress.log",
+                                     reward_timeout_s=0.5)}
+    procs = {n: _node(n, folder, f"{n}.log", **a)[0] for n, a in args.items()}
+    try:
+        time.sleep(8)  # started and a few hundred trials in
+        procs[node].kill()
+        procs[node].wait()
+        t0 = time.time()
+        procs[node], log = _node(node, folder, f"{node}.again.log", **args[node])
+        if procs["target_publisher"].wait(300) != 0:
+            raise RuntimeError(f"the run did not finish:\n{log.read_text()[-2000:]}")
+        lines = [m.groups() for m in map(ROS_TIME.match, log.read_text().splitlines()) if m]
+        steps = {"first log line": float(lines[0][0]) - t0}
+        for needle, step in REJOIN_STEPS[node]:
+            steps[step] = next(float(t) for t, text in lines if needle in text) - t0
+        return steps
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.send_signal(2)
+                proc.wait(20)
+
+
+def rejoin_rows(q: bool) -> None:
+    """A killed node's restart: where the time to its first trial goes (median of rounds)."""
+    import tempfile
+
+    imports = [_time(lambda: subprocess.run(
+        [sys.executable, "-c", "import ssrl_ros.nodes.learner"], env=ENV, check=True))
+        for _ in range(3)]
+    row("python -c 'import ssrl_ros.nodes.learner' (median of 3)",
+        f"{statistics.median(imports):.2f} s")
+    for node in REJOIN_STEPS:
+        rounds = []
+        for _ in range(1 if q else 3):
+            with tempfile.TemporaryDirectory() as tmp:
+                rounds.append(rejoin(node, Path(tmp)))
+        for step in rounds[0]:
+            target = "<= 1 s" if step == "first trial served" else ""
+            row(f"{node} restarted: {step}",
+                f"{statistics.median(r[step] for r in rounds):.2f} s", target)
+
+
+SECTIONS = ("engine", "graph", "cli", "arms", "robots", "versus", "rejoin")
 
 
 def main() -> int:
@@ -620,8 +688,8 @@ def main() -> int:
                     "1, 4), the learner step and the graph (targets 2, 3), the commands a "
                     "user waits for (experiment, report, sweep), the arms' cost to a "
                     "recorded graph alone (more pairs than the graph section), every robot's "
-                    "data sets, or this tree against --reference side by side (engine and "
-                    "graph)")
+                    "data sets, this tree against --reference side by side (engine and "
+                    "graph), or where a killed node's restart spends its time")
     ap.add_argument("--reference", default="HEAD~1", metavar="COMMIT",
                     help="the commit --only versus compares with (default: HEAD~1)")
     args = ap.parse_args()
@@ -643,6 +711,8 @@ def main() -> int:
             robots_rows(args.quick)
         if args.only == "versus":
             versus_rows(args.quick, args.reference)
+        if args.only in (None, "rejoin"):
+            rejoin_rows(args.quick)
     finally:  # what was measured is kept, also when a later row fails
         (ROOT / "benchmarks" / name).write_text(json.dumps(
             {"machine": machine(), "rows": ROWS, "raw": RAW}, indent=1))
