@@ -629,7 +629,7 @@ def _node(node: str, folder: Path, log: str, **params) -> tuple[subprocess.Popen
                                 env=dict(ENV, PYTHONUNBUFFERED="1")), path
 
 
-def rejoin(node: str, folder: Path, trials: int = 4000) -> dict[str, float]:
+def rejoin(node: str, folder: Path, trials: int = 200_000) -> dict[str, float]:
     """Seconds from the restart of a SIGKILLed `node` (learner or target publisher) to each
     step its log names, in a running three-process graph with a checkpoint and a progress log:
     the first log line (imports and rclpy), reading its state, the first trial it serves."""
@@ -639,14 +639,21 @@ def rejoin(node: str, folder: Path, trials: int = 4000) -> dict[str, float]:
                                      reward_timeout_s=0.5)}
     procs = {n: _node(n, folder, f"{n}.log", **a)[0] for n, a in args.items()}
     try:
-        time.sleep(8)  # started and a few hundred trials in
+        time.sleep(8)  # started and some thousand trials in
         procs[node].kill()
         procs[node].wait()
         t0 = time.time()
         procs[node], log = _node(node, folder, f"{node}.again.log", **args[node])
-        if procs["target_publisher"].wait(300) != 0:
-            raise RuntimeError(f"the run did not finish:\n{log.read_text()[-2000:]}")
-        lines = [m.groups() for m in map(ROS_TIME.match, log.read_text().splitlines()) if m]
+        needles = [needle for needle, _ in REJOIN_STEPS[node]]
+        deadline = time.monotonic() + 120
+        while True:
+            lines = [m.groups() for m in map(ROS_TIME.match, log.read_text().splitlines())
+                     if m]
+            if all(any(n in text for _, text in lines) for n in needles):
+                break
+            if time.monotonic() > deadline or procs[node].poll() is not None:
+                raise RuntimeError(f"{node} did not rejoin:\n{log.read_text()[-2000:]}")
+            time.sleep(0.1)
         steps = {"first log line": float(lines[0][0]) - t0}
         for needle, step in REJOIN_STEPS[node]:
             steps[step] = next(float(t) for t, text in lines if needle in text) - t0
