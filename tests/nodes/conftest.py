@@ -1,4 +1,4 @@
-"""Real node processes over real DDS, confined to loopback in a domain of this session's own."""
+"""Real node processes over real DDS, confined to loopback in a DDS domain of their own."""
 
 from __future__ import annotations
 
