@@ -42,6 +42,11 @@ def happenings(run: RecordedRun) -> list[str]:
     expected = int(run.progress.get("trials", 0) or 0)
     if expected > run.trials:
         lines.append(f"{expected - run.trials} of {expected} trials not recorded")
+    for what, values in (("action", run.actions), ("reward", run.rewards)):
+        missing = int(np.isnan(values.reshape(len(values), -1)).any(axis=1).sum()) if len(
+            values) else 0
+        if missing:
+            lines.append(f"{missing} of the {run.trials} trials recorded without their {what}")
     if run.repeats:
         lines.append("messages of trials sent again (one per trial stamp is used): "
                      + ", ".join(f"{t} {n}" for t, n in sorted(run.repeats.items())))
