@@ -137,6 +137,7 @@ class Recorder(Node):
         self.pub_ready = self.create_publisher(Bool, TOPIC_RECORDER_READY, READY_QOS,
                                                event_callbacks=PUBLISHER_EVENTS)
         self.is_ready = False
+        self.receiving = False  # a message of every protocol topic written
         self.pub_ready.publish(Bool(data=False))
         self.create_timer(period, self._flush)
         self.create_timer(0.1, self._discover)
@@ -233,6 +234,10 @@ class Recorder(Node):
     def _flush(self) -> None:
         if self.failed:
             return
+        if not self.receiving and self.protocol_names <= self.channels.keys():
+            # matched is not receiving: a writer matches a new reader on its own, later
+            self.receiving = True
+            self.get_logger().info("receiving: a message of every protocol topic written")
         try:
             if self.track is not None:
                 self._write_arms()

@@ -151,6 +151,7 @@ class TargetPublisher(Node):
         self.log = None
         self.resumed_at = None
         self.starts: set[int] = set()  # the learner starts answered (learner/resumed stamps)
+        self.deferred_start: TimeReference | None = None  # one to answer a few trials on
         self.last_answer: tuple[int, int] | None = None  # (start, stamp) last answered
         self.events: list[dict] = []  # restarts, rewinds: each also a status on /diagnostics
         self._events_published = 0
@@ -305,6 +306,8 @@ class TargetPublisher(Node):
             self.log.rewarded(self.k, r)
         self.k += 1
         self.waiting = False
+        if self.deferred_start is not None:
+            self._on_learner_start(self.deferred_start)
         tenth = self.trials // 10
         if tenth and self.k % tenth == 0 and self.k < self.trials:
             self.get_logger().info(f"trial {self.k}/{self.trials}, mean reward of the last "
@@ -333,11 +336,17 @@ class TargetPublisher(Node):
             return
         after = np.flatnonzero(self.stamps == last) if last else np.array([-1])
         k = int(after[0]) + 1 if after.size else -1
+        if 0 <= k - 1 < self.trials and k > self.k + 1:
+            # it learned a trial this clock sent but has not seen rewarded yet (a clock resumed
+            # a trial back): answered once the re-sent trials' rewards have brought it there
+            self.deferred_start = msg
+            return
         if not 0 <= k <= min(self.k + 1, self.trials - 1):
             self.get_logger().error(f"a learner resumed after stamp {last}, which is not a trial "
                                     f"of this run up to trial {self.k}: not answered")
             self.dropped.drop("learner_start_unknown")
             return
+        self.deferred_start = None
         # k = self.k + 1: it has learned the trial we wait for (its reward reached it only)
         at = self.k
         self._answer(start, k)

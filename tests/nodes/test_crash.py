@@ -14,7 +14,7 @@ from ssrl_ros.report.recordings import happenings
 NODES = ("target_publisher", "learner", "reward", "recorder")
 # what each node's log says once it is up (the reward node's: its status's new start)
 UP = {"target_publisher": "peers matched", "learner": "continuing at stamp",
-      "recorder": "ready: every protocol topic", "reward": "\0"}
+      "recorder": "receiving: a message of every protocol topic", "reward": "\0"}
 
 
 def test_every_node_killed_and_restarted_at_random_trials(launch, probe, tmp_path):
@@ -33,7 +33,9 @@ def test_every_node_killed_and_restarted_at_random_trials(launch, probe, tmp_pat
     rng = random.Random(27)
     victims = [n for n in NODES for _ in range(5)]
     rng.shuffle(victims)
-    schedule = list(zip(sorted(rng.sample(range(300, trials - 300), len(victims))), victims,
+    # the last kill leaves the run a few thousand trials: a restarted recorder receives only
+    # once the writers have discovered its readers (seconds here, docs/benchmarks.md)
+    schedule = list(zip(sorted(rng.sample(range(300, trials - 3000), len(victims))), victims,
                         strict=True))
     killed = []
     for trial, node in schedule:
