@@ -327,7 +327,7 @@ def test_recorder_killed_mid_chunk_continues_into_a_new_part(launch, probe, tmp_
     """SIGKILL of a recorder with a chunk open, mid-run, then the same command again: the cut
     file stays readable up to its last flushed chunk, the new part says which one it
     continues, the trials while no recorder ran are counted as lost, and the report says so."""
-    trials, kind = 2400, "3x3"
+    trials, kind = 4000, "3x3"
     path, out = tmp_path / "cut.mcap", tmp_path / "rewards.npz"
     rec = launch("recorder", kind, output=str(path), flush_period_s=0.5)
     launch("reward", kind)
@@ -338,6 +338,8 @@ def test_recorder_killed_mid_chunk_continues_into_a_new_part(launch, probe, tmp_
     rec.proc.send_signal(signal.SIGKILL)
     rec.proc.wait(10)
     again = launch("recorder", kind, output=str(path), flush_period_s=0.5)
+    # receiving once the writers have discovered its readers (seconds: docs/benchmarks.md)
+    probe.spin_until(lambda: "receiving" in again.text(), 60, "the new recorder receiving")
     assert tp.wait(120) == 0, tp.text()
     assert again.stop() == 0
     part = tmp_path / "cut.1.mcap"
