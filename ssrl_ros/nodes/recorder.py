@@ -138,6 +138,7 @@ class Recorder(Node):
                                                event_callbacks=PUBLISHER_EVENTS)
         self.is_ready = False
         self.receiving = False  # a message of every protocol topic written
+        self.last_message = time.time_ns()
         self.pub_ready.publish(Bool(data=False))
         self.create_timer(period, self._flush)
         self.create_timer(0.1, self._discover)
@@ -211,7 +212,7 @@ class Recorder(Node):
     def _on_message(self, topic: str, type_name: str, data: bytes) -> None:
         if self.failed or self.closed:
             return
-        now = time.time_ns()  # the receive time, as this node takes the message
+        now = self.last_message = time.time_ns()  # the receive time, as this node takes it
         try:
             self.rec.write(self._channel(topic, type_name), data, log_time=now,
                            publish_time=now)
@@ -222,7 +223,7 @@ class Recorder(Node):
         """As _on_message, and the message is kept for the arm's /tf (made at _flush)."""
         if self.failed or self.closed:
             return
-        now = time.time_ns()
+        now = self.last_message = time.time_ns()
         try:
             self.rec.write(self._channel(topic, type_name), data, log_time=now,
                            publish_time=now)
@@ -251,6 +252,10 @@ class Recorder(Node):
         self.get_logger().error(f"recording stopped: cannot write {self.output} "
                                 f"({exc.strerror or exc}); {self.rec.messages} messages before "
                                 "the error are readable")
+
+    def idle_s(self) -> float:
+        """Seconds since the last message (spin.drain_in_flight)."""
+        return (time.time_ns() - self.last_message) / 1e9
 
     def close(self) -> None:
         if self.failed or self.closed:

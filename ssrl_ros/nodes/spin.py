@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ..signals import StopSignalHandler
 
@@ -52,6 +53,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
 
 
 DRAIN_S = 0.2  # after a node is done, the other nodes of its process still spin this long
+QUIET_S = 0.2  # a recorder that has had no message this long has taken what was in flight
+DRAIN_MAX_S = 3.0
 
 
 def _enable_faulthandler() -> None:
@@ -108,6 +111,17 @@ class ShutdownSignals(StopSignalHandler):
         uninstall_signal_handlers()
 
 
+def drain_in_flight(executor, nodes: Sequence[Node]) -> None:
+    """After a SIGINT: spin while a node that records (`idle_s()`: seconds since its last
+    message) is still taking messages sent before the interrupt, until it has had none for
+    QUIET_S, or for at most DRAIN_MAX_S (below bringup's 5 s before it kills a process)."""
+    recording = [n for n in nodes if hasattr(n, "idle_s")]
+    end = time.monotonic() + DRAIN_MAX_S
+    while (recording and rclpy.ok() and time.monotonic() < end
+           and min(n.idle_s() for n in recording) < QUIET_S):
+        executor.spin_once(timeout_sec=QUIET_S / 4)
+
+
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
     """Jazzy-style main: init, build the nodes, spin them on one executor until one of them
     says it is done (a `done` future, if it has one) or until Ctrl-C, then shut down cleanly:
@@ -116,7 +130,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
 
     _enable_faulthandler()
     signals = ShutdownSignals().install()
-    rclpy.init(args=args)
+    # rclpy handles SIGTERM only: a SIGINT leaves the context up, so that a node that records
+    # can still take what was in flight (drain_in_flight) before it finishes
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGTERM)
     signals.rclpy_handles_sigterm = True
     nodes: list[Node] = []
     executor = None
@@ -138,7 +154,11 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             end = time.monotonic() + (DRAIN_S if len(nodes) > 1 else 0.0)
             while rclpy.ok() and time.monotonic() < end:  # e.g. a composed recorder's last
                 executor.spin_once(timeout_sec=0.05)  # messages, published just before
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
+        code = 0
+        if executor is not None:
+            drain_in_flight(executor, nodes)
+    except ExternalShutdownException:
         code = 0
     except SsrlError as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)

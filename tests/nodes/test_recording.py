@@ -69,13 +69,27 @@ def test_every_trial_recorded_once_in_protocol_order(recorded, recorder_in, tmp_
     stamps = sorted(seen["/target"])
     assert len(stamps) == TRIALS, {t: len(v) for t, v in seen.items()}
     for topic, by_stamp in seen.items():
-        assert sorted(by_stamp) == stamps, topic
+        if recorder_in == "own" and topic in ("/action", "/reward"):
+            # A recorder of its own can miss a run's first messages of another process's
+            # writer: its reader matched that writer (so it said ready) before the writer knew
+            # the reader (docs/spec.md §5). From its first one on, nothing is missed, and the
+            # report counts what is missing.
+            first = stamps.index(min(by_stamp))
+            assert sorted(by_stamp) == stamps[first:], topic
+            said = happenings(load_run(path))
+            what = topic.lstrip("/")
+            assert first == 0 or f"{first} of the {TRIALS} trials recorded without their " \
+                f"{what}" in said, said
+        else:
+            assert sorted(by_stamp) == stamps, topic
         assert all(len(v) == 1 for v in by_stamp.values()), f"{topic}: a trial twice"
     for topic, by_stamp in seen.items():  # each topic's messages recorded in trial order
-        times = [by_stamp[s][0][0] for s in stamps]
+        times = [by_stamp[s][0][0] for s in stamps if s in by_stamp]
         assert times == sorted(times), topic
     data = prepare_run("21x3", TRIALS, 4, 0).dataset
     for k, s in enumerate(stamps):
+        if s not in seen["/action"] or s not in seen["/reward"]:
+            continue  # a first trial a recorder of its own missed (above)
         action = seen["/action"][s][0][1]
         reward = seen["/reward"][s][0][1]
         target = seen["/target"][s][0][1]
