@@ -68,7 +68,7 @@ def main(args: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"container: error: {exc}\n{USAGE}", file=sys.stderr)
         return 2
-    return run_nodes(node_factories(names), argv)
+    return run_nodes(node_factories(names), argv, drain="recorder" in names)
 
 
 if __name__ == "__main__":

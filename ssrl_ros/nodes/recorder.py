@@ -274,7 +274,7 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(Recorder, args)
+    return run_node(Recorder, args, drain=True)
 
 
 if __name__ == "__main__":

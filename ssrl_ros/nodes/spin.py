@@ -47,9 +47,10 @@ def make_executor(context=None):
     return EventsExecutor(context=context)
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(factory: Callable[[], Node], args: list[str] | None = None,
+             drain: bool = False) -> int:
     """Jazzy-style main of one node: see `run_nodes`."""
-    return run_nodes([factory], args)
+    return run_nodes([factory], args, drain)
 
 
 DRAIN_S = 0.2  # after a node is done, the other nodes of its process still spin this long
@@ -122,17 +123,19 @@ def drain_in_flight(executor, nodes: Sequence[Node]) -> None:
         executor.spin_once(timeout_sec=QUIET_S / 4)
 
 
-def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None,
+              drain: bool = False) -> int:
     """Jazzy-style main: init, build the nodes, spin them on one executor until one of them
     says it is done (a `done` future, if it has one) or until Ctrl-C, then shut down cleanly:
-    each node's `close()` (if any) in reverse order. Returns the exit code."""
+    each node's `close()` (if any) in reverse order. Returns the exit code. `drain` (a process
+    with a recorder): rclpy handles SIGTERM only, so that after a SIGINT the context is still up
+    and the recorder takes what was in flight (drain_in_flight) before it finishes."""
     from ..errors import SsrlError
 
     _enable_faulthandler()
     signals = ShutdownSignals().install()
-    # rclpy handles SIGTERM only: a SIGINT leaves the context up, so that a node that records
-    # can still take what was in flight (drain_in_flight) before it finishes
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGTERM)
+    rclpy.init(args=args, signal_handler_options=(SignalHandlerOptions.SIGTERM if drain
+                                                  else SignalHandlerOptions.ALL))
     signals.rclpy_handles_sigterm = True
     nodes: list[Node] = []
     executor = None
@@ -156,7 +159,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
                 executor.spin_once(timeout_sec=0.05)  # messages, published just before
     except KeyboardInterrupt:
         code = 0
-        if executor is not None:
+        if drain and executor is not None:
             drain_in_flight(executor, nodes)
     except ExternalShutdownException:
         code = 0
