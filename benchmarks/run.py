@@ -164,12 +164,21 @@ def graph_vs_commit(trials: int, pairs: int, commit: str) -> None:
             bringup("6x6", 200, root=root)
         for label, record in (("plain", None), ("recorded", rec_path)):
             ours, theirs = side_by_side(
-                lambda root, record=record: bringup("6x6", trials, record, root=root).trials_per_s,
-                pairs, folder)
-            rec_path.unlink(missing_ok=True)
+                lambda root, record=record: _fresh_bringup(trials, record, root), pairs, folder)
             RAW[f"graph_{label}_vs_{commit}"] = {"ours": ours, "theirs": theirs}
             ratio_rows(f"bringup 6x6 {label}, {trials} trials: this / {commit}", ours, theirs,
                        ">= 0.95x", "trials/s")
+
+
+def _fresh_bringup(trials: int, record: Path | None, root: Path) -> float:
+    """Trials/s of one 6x6 bringup; a recording is never overwritten, so each takes a new file."""
+    if record is not None:
+        record.unlink(missing_ok=True)
+    try:
+        return bringup("6x6", trials, record, root=root).trials_per_s
+    finally:
+        if record is not None:
+            record.unlink(missing_ok=True)
 
 
 def versus_rows(q: bool, commit: str) -> None:
