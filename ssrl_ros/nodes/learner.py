@@ -6,7 +6,8 @@ learns. A re-sent target of the pending trial or of one of the last `ANSWERED` l
 answered with the same action (no new sample, no second update); a reward that matches no
 pending action is dropped and counted. A newer target while the pending action's reward has
 not come means that reward is lost on the way to us: the learner sends the action again, which
-the reward node answers with the same reward, and gives the action up after `reward_wait_s`.
+the reward node answers with the same reward, until it comes; only when the clock goes on
+without our rewards (an open loop, replay --rate) is the action given up after `reward_wait_s`.
 `rule`, the rates, lambda, c_sigma and the discount can be changed at run time: the change
 takes effect from the next trial and keeps V, W, Sigma and r_hat.
 
@@ -102,7 +103,8 @@ class Learner(Node):
                                         int_range=(0, 10**9))
         self.reward_wait = declare(self, "reward_wait_s", 0.5,
                                    "How long a newer target waits for the pending action's "
-                                   "reward before that action is abandoned",
+                                   "reward before that action is abandoned (only when the "
+                                   "trial clock does not wait for rewards: an open loop)",
                                    float_range=(0.001, 3600.0))
         layout = declare_phase_parameters(self)
 
@@ -136,6 +138,11 @@ class Learner(Node):
         self.pending_msg: bytes | None = None
         self.answered: OrderedDict[int, bytes] = OrderedDict()  # learned trials, oldest first
         self.held = None  # a newer target waiting for the pending action's reward
+        # a target newer than the held one came: the clock does not wait for rewards (an open
+        # loop), so the pending action may be given up. In lockstep the clock only moves on with
+        # that reward in hand: the learner asks for it until it comes (a reward node restarted
+        # meanwhile scores it once the clock's re-send brings it the trial's target_joints).
+        self.overtaken = False
         self.held_since = 0.0
         self.answered_resends = 0
         self.reward_requests = 0
@@ -242,6 +249,8 @@ class Learner(Node):
             # two topics are not ordered with each other): hold the new trial until it lands.
             if self.held is None:
                 self.held_since = time.monotonic()
+            elif key != self.held[0]:
+                self.overtaken = True  # the clock goes on without our rewards: an open loop
             self.held = (key, pos, quat)
             return
         self._act(key, pos, quat)
@@ -334,13 +343,14 @@ class Learner(Node):
     def _release_held(self) -> None:
         if self.held is not None:
             held, self.held = self.held, None
+            self.overtaken = False
             self._act(*held)
 
     def _on_timer(self) -> None:
         if self.held is None:
             return
         waited = time.monotonic() - self.held_since
-        if waited > self.reward_wait:
+        if waited > self.reward_wait and self.overtaken:
             self.dropped.drop("abandoned_action", "no reward came for the pending action before "
                               "a newer trial had waited reward_wait_s")
             self.pending_key = self.pending_msg = None

@@ -268,8 +268,9 @@ class TargetPublisher(Node):
         k = self.k
         now = time.monotonic()
         key = self._stamp(k)
-        self.pub_joints.publish(self.joints_codec.encode(
-            key, self.data.joints[k, : self.kind.n_joints].tolist()))
+        if resend and k > 0 and self.open_loop_hz <= 0:
+            self._publish_joints(k - 1, int(self.stamps[k - 1]))
+        self._publish_joints(k, key)
         self.pub_target.publish(encode_pose_stamped(
             key, self.robot.base_frame, self.data.position[k].tolist(),
             self.data.quaternion[k].tolist()))
@@ -277,6 +278,14 @@ class TargetPublisher(Node):
         self.waiting = True
         if resend:
             self.resends += 1
+
+    def _publish_joints(self, k: int, key: int) -> None:
+        """Trial k's target_joints. A re-send of trial k repeats trial k - 1's too: its reward
+        may have reached this clock but not the learner (a reward node killed between the two
+        deliveries), and the learner then asks for it again with the same action, which a
+        restarted reward node can score only once it has that trial's target."""
+        self.pub_joints.publish(self.joints_codec.encode(
+            key, self.data.joints[k, : self.kind.n_joints].tolist()))
 
     def _on_reward(self, data: bytes) -> None:
         try:

@@ -240,6 +240,65 @@ def test_whole_graph_interrupted_when_a_reward_reached_one_side(launch, probe, t
     assert "re-sent on resume got reward" not in tp.text()
 
 
+def test_reward_node_killed_when_its_last_reward_reached_only_the_clock(launch, probe, tmp_path):
+    """A reward reached the trial clock but not the learner, and then the reward node was
+    killed: the clock has moved on, the learner holds the next target and asks again for the
+    pending action's reward, which only a restarted reward node can give once the clock's
+    re-send brings it that trial's target_joints. The learner does not give the action up, so
+    the run equals the batch engine's bit for bit."""
+    import os
+    import subprocess
+    import sys
+
+    from ssrl_ros.core.engine import simulate
+
+    from .conftest import REPO
+
+    trials, kind, seed = 700, "3x3", 13
+    out = tmp_path / "rewards.npz"
+    ns = f"last{os.getpid()}"  # private topic names: nothing else may carry these messages
+    topics = {t: f"{ns}/{t}" for t in ("target", "target_joints", "action", "reward")}
+    direct = dict(topics, reward=f"raw/{ns}/reward")  # the learner reads through a relay
+
+    def relay(log: Path) -> subprocess.Popen:
+        with open(log, "w") as relay_out:  # the relay keeps its own descriptor of it
+            return subprocess.Popen(
+                [sys.executable, str(REPO / "tests/nodes/lossy_relay.py"), "0", "1",
+                 f"{ns}/reward:sensor_msgs/msg/JointState"],
+                stdout=relay_out, stderr=subprocess.STDOUT, env=dict(os.environ))
+
+    def matched(log: Path) -> None:
+        probe.spin_until(lambda: all(n in log.read_text() for n in (
+            "matched subscriptions", "matched publishers")), 30, "relay")
+
+    first = relay(tmp_path / "relay.log")
+    second = None
+    try:
+        reward = launch("reward", kind, remap=direct)
+        launch("learner", kind, remap=topics, seed=seed, diagnostics_period_s=0.2)
+        matched(tmp_path / "relay.log")
+        tp = launch("target_publisher", kind, remap=direct, trials=trials, seed=seed,
+                    rewards_out=str(out), **dict(PACED, max_rate_hz=150.0))
+        kill_at(probe, first, 250)
+        # the clock has the reward, the learner not: it waits on the next trial's
+        probe.spin_until(lambda: int(probe.get("target_publisher", "resends", 0)) >= 2, 30,
+                         "re-sends")
+        reward.proc.send_signal(signal.SIGKILL)
+        reward.proc.wait(10)
+        second = relay(tmp_path / "relay2.log")
+        launch("reward", kind, remap=direct)
+        assert tp.wait(120) == 0, tp.text()
+    finally:
+        for r in (first, second):
+            if r is not None and r.poll() is None:
+                r.send_signal(signal.SIGINT)
+                r.wait(10)
+    np.testing.assert_array_equal(np.load(out)["rewards"],
+                                  simulate(prepare_run(kind, trials, seed, 0), "SSin").rewards)
+    probe.spin_until(lambda: probe.get("learner", "updates") == str(trials), 20, "updates")
+    assert int(probe.get("learner", "dropped_abandoned_action", 0)) == 0
+
+
 def test_target_publisher_killed_and_restarted(launch, probe, tmp_path):
     """The restarted trial clock resumes from its progress log: the run completes, no trial is
     learned twice or skipped (the rewards equal the batch engine's bit for bit), and the
