@@ -351,6 +351,7 @@ def test_recorder_killed_mid_chunk_continues_into_a_new_part(launch, probe, tmp_
     probe.spin_until(lambda: int(probe.get("target_publisher", "trial", 0)) >= 700, 60, "700")
     rec.proc.send_signal(signal.SIGKILL)
     rec.proc.wait(10)
+    killed = time.time_ns()  # the trials stamped before this were all the cut file could hold
     again = launch("recorder", kind, output=str(path), flush_period_s=0.5)
     # receiving once the writers have discovered its readers (seconds: docs/benchmarks.md)
     probe.spin_until(lambda: "receiving" in again.text(), 60, "the new recorder receiving")
@@ -368,7 +369,9 @@ def test_recorder_killed_mid_chunk_continues_into_a_new_part(launch, probe, tmp_
         first = [stamp(m) for _, _, m in read_messages(path, topics={"/target"})]
         run = load_run(path)
     assert any("cut.mcap: truncated" in str(w.message) for w in caught)
-    assert first == stamps[:len(first)] and 400 < len(first) < 700  # the open chunk is lost
+    sent = sum(1 for s in stamps if s < killed)  # the probe saw trial 700 a little late
+    # up to its last flushed chunk (0.5 s: ~200 trials), the open chunk lost
+    assert first == stamps[:len(first)] and 400 < len(first) <= sent, (len(first), sent)
     later = run.stamps[len(first):].tolist()
     assert later == stamps[stamps.index(later[0]):]  # from its restart on, every trial
     lost = stamps.index(later[0]) - len(first)
