@@ -61,9 +61,12 @@ build: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-## test: set up, lint, build with colcon, run the whole suite (what CI runs)
+## test: set up, lint, build with colcon, run the whole suite (what CI runs), in
+## $(TEST_WORKERS) pytest-xdist workers (each in a DDS domain of its own; 0: in this process)
+TEST_WORKERS ?= 2
+XDIST = -n $(TEST_WORKERS) --dist loadfile
 test: lint build
-	SSRL_INSTALL_BASE=install $(BIN)/python -m pytest -q tests
+	SSRL_INSTALL_BASE=install $(BIN)/python -m pytest -q $(XDIST) tests
 
 ## test-quick: for development (under 3 minutes): the ROS-free tests and one graph test
 QUICK := tests/core tests/io tests/cli tests/report tests/sweep tests/benchmarks tests/test_packaging.py
@@ -79,7 +82,7 @@ test-oldest:
 	  -r requirements.txt -r requirements-dev.txt 2>&1 | grep -v "^WARNING: Location" || true
 	$(OLDEST)/bin/python -c "import numpy, numba; print('oldest: numpy', numpy.__version__, \
 	  'numba', numba.__version__)"
-	PYTHONPATH=$(CURDIR) $(OLDEST)/bin/python -m pytest -q -p no:cacheprovider \
+	PYTHONPATH=$(CURDIR) $(OLDEST)/bin/python -m pytest -q -p no:cacheprovider $(XDIST) \
 	  tests/core tests/io tests/cli tests/report tests/sweep tests/benchmarks tests/test_packaging.py
 
 ## run: the main job: the three-node graph on $(KIND) with $(RULE), $(TRIALS) trials, recorded to runs/*.mcap
