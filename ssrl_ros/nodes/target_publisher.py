@@ -390,7 +390,9 @@ class TargetPublisher(Node):
         """A restart, a resume or a rewind: logged, and a status of its own on /diagnostics
         (level WARN, the text as its message) once the run has started."""
         self.get_logger().warn(text)
-        self.events.append(dict(values, event=event, text=text))
+        # numbered: two restarts at the same trial (one killed before it served any) are two
+        # events, and a reader tells them apart from the same event published again
+        self.events.append(dict(values, event=event, text=text, n=len(self.events)))
         if self.log is not None:  # before it goes out: a restarted clock still knows it
             self.log.event(self.k, self.events[-1])
         if self.started:
