@@ -14,9 +14,10 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from ..signals import StopSignalHandler
 
@@ -123,6 +124,27 @@ def drain_in_flight(executor, nodes: Sequence[Node]) -> None:
         executor.spin_once(timeout_sec=QUIET_S / 4)
 
 
+def any_done(futures: Sequence[Future]) -> Future:
+    """A future done when the first of `futures` is (never, if there is none)."""
+    first = Future()
+    for f in futures:
+        f.add_done_callback(lambda _, first=first: first.done() or first.set_result(None))
+    return first
+
+
+def spin_some(executor, until: Future) -> None:
+    """Run callbacks for up to SPIN_TIMEOUT_S or until `until` is done. The EventsExecutor's
+    spin_until_future_complete stays in C++ between callbacks, where a Python loop of spin_once
+    paid its own overhead at every message (composed, a third of the graph's time; see
+    docs/benchmarks.md). rclpy's SingleThreadedExecutor adds a done callback to the future at
+    every wake-up there, so memory would grow per message: it spins once. Never without a
+    timeout (see make_executor)."""
+    if isinstance(executor, Executor):  # rclpy's own executors
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    else:
+        executor.spin_until_future_complete(until, timeout_sec=SPIN_TIMEOUT_S)
+
+
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None,
               drain: bool = False) -> int:
     """Jazzy-style main: init, build the nodes, spin them on one executor until one of them
@@ -147,11 +169,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         for node in nodes:
             executor.add_node(node)
         dones = [d for d in (getattr(n, "done", None) for n in nodes) if d is not None]
-        # Not spin(), nor spin_once() without a timeout (see make_executor); not
-        # spin_until_future_complete: rclpy's single-threaded executor adds a done callback to
-        # the future at every iteration there, so memory grows per message.
-        while rclpy.ok() and not any(d.done() for d in dones):
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        done = any_done(dones)
+        while rclpy.ok() and not done.done():
+            spin_some(executor, done)
         if dones:
             code = next((int(d.result() or 0) for d in dones if d.done()), 0)
             end = time.monotonic() + (DRAIN_S if len(nodes) > 1 else 0.0)
