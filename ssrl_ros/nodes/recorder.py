@@ -16,7 +16,11 @@ the run itself is unaffected.
 Once every protocol topic's reader has matched a publisher, it publishes `true` on
 `recorder/ready` (std_msgs/Bool, transient local, so a late subscriber gets it too): a target
 publisher with `wait_for_recorder` holds trial 0 until then, and until its own topics have
-matched the recorder's readers, so even a short run is recorded from its first message. It runs
+matched the recorder's readers. Matched is not receiving: another process's writer can match
+the recorder's reader later than the reader matched it, and send it nothing until then. So
+once a message of every protocol topic is written it publishes `true` on `recorder/receiving`
+(latched too), and until then that target publisher sends trial 0 again (answered with the same
+action and reward): even a short run is recorded from its first message. It runs
 in a process of its own or composed with other nodes (nodes/container.py); either way it reads
 through its own subscriptions.
 
@@ -54,6 +58,7 @@ from .topics import (
     TOPIC_CONTINUE_AT,
     TOPIC_LEARNER_RESUMED,
     TOPIC_RECORDER_READY,
+    TOPIC_RECORDER_RECEIVING,
     TOPIC_TARGET_JOINTS,
 )
 
@@ -136,10 +141,13 @@ class Recorder(Node):
                                & {self.resolve_topic_name(t) for t in self.topics})
         self.pub_ready = self.create_publisher(Bool, TOPIC_RECORDER_READY, READY_QOS,
                                                event_callbacks=PUBLISHER_EVENTS)
+        self.pub_receiving = self.create_publisher(Bool, TOPIC_RECORDER_RECEIVING, READY_QOS,
+                                                   event_callbacks=PUBLISHER_EVENTS)
         self.is_ready = False
         self.receiving = False  # a message of every protocol topic written
         self.last_message = time.time_ns()
         self.pub_ready.publish(Bool(data=False))
+        self.pub_receiving.publish(Bool(data=False))
         self.create_timer(period, self._flush)
         self.create_timer(0.1, self._discover)
         self._discover()
@@ -218,6 +226,9 @@ class Recorder(Node):
                            publish_time=now)
         except OSError as exc:
             self._fail(exc)
+            return
+        if not self.receiving:
+            self._check_receiving()
 
     def _on_arm(self, topic: str, type_name: str, arm: int, data: bytes) -> None:
         """As _on_message, and the message is kept for the arm's /tf (made at _flush)."""
@@ -231,14 +242,21 @@ class Recorder(Node):
             self._fail(exc)
             return
         self.track.add(arm, data, now)
+        if not self.receiving:
+            self._check_receiving()
+
+    def _check_receiving(self) -> None:
+        """Say once a message of every protocol topic is written: matched is not receiving (a
+        writer matches a new reader on its own, later), and the trial clock sends trial 0 again
+        until then."""
+        if self.protocol_names <= self.channels.keys():
+            self.receiving = True
+            self.pub_receiving.publish(Bool(data=True))
+            self.get_logger().info("receiving: a message of every protocol topic written")
 
     def _flush(self) -> None:
         if self.failed:
             return
-        if not self.receiving and self.protocol_names <= self.channels.keys():
-            # matched is not receiving: a writer matches a new reader on its own, later
-            self.receiving = True
-            self.get_logger().info("receiving: a message of every protocol topic written")
         try:
             if self.track is not None:
                 self._write_arms()

@@ -46,10 +46,13 @@ from .topics import (
     TOPIC_DIAGNOSTICS,
     TOPIC_LEARNER_RESUMED,
     TOPIC_RECORDER_READY,
+    TOPIC_RECORDER_RECEIVING,
     TOPIC_REWARD,
     TOPIC_TARGET,
     TOPIC_TARGET_JOINTS,
 )
+
+RECORDER_RESEND_S = 0.1  # trial 0 again this often while the recorder lacks some of it
 
 
 class TargetPublisher(Node):
@@ -117,7 +120,9 @@ class TargetPublisher(Node):
                                          "Also hold trial 0 until a recorder says on "
                                          "recorder/ready that it has matched every protocol "
                                          "topic, and until target and target_joints have "
-                                         "matched its readers", read_only=True)
+                                         "matched its readers; then send trial 0 again until "
+                                         "it says on recorder/receiving that it has received "
+                                         "each of its messages", read_only=True)
         return declare(self, "progress_path", "",
                        "Log every trial's stamp and reward here; started with an existing log "
                        "of the same run, resume it (after a crash)", read_only=True)
@@ -157,6 +162,8 @@ class TargetPublisher(Node):
         self._events_published = 0
         self.rewound = 0  # trials sent again after rewinds
         self.recorder_ready = not self.wait_for_recorder
+        self.recorder_receiving = not self.wait_for_recorder
+        self.sent_for_recorder = 0  # trial 0 sent again until the recorder received it all
         self._waiting_said = time.monotonic()
 
     def _open_progress_log(self, path: str, layout, replay: bool) -> None:
@@ -205,6 +212,9 @@ class TargetPublisher(Node):
         self._ready_sub = self.create_subscription(
             Bool, TOPIC_RECORDER_READY, self._on_recorder_ready, READY_QOS,
             event_callbacks=SUBSCRIPTION_EVENTS) if self.wait_for_recorder else None
+        self._receiving_sub = self.create_subscription(
+            Bool, TOPIC_RECORDER_RECEIVING, self._on_recorder_receiving, READY_QOS,
+            event_callbacks=SUBSCRIPTION_EVENTS) if self.wait_for_recorder else None
         self.create_subscription(TimeReference, TOPIC_LEARNER_RESUMED, self._on_learner_start,
                                  READY_QOS, event_callbacks=SUBSCRIPTION_EVENTS)
 
@@ -225,6 +235,18 @@ class TargetPublisher(Node):
             self.recorder_ready = True
             self.destroy_subscription(self._ready_sub)  # not needed any more
             self._ready_sub = None
+
+    def _on_recorder_receiving(self, msg: Bool) -> None:
+        if msg.data and not self.recorder_receiving:
+            self.recorder_receiving = True
+            self.destroy_subscription(self._receiving_sub)
+            self._receiving_sub = None
+
+    def _held_for_recorder(self) -> bool:
+        """Trial 0 is rewarded, but the recorder has not received each of its messages (a
+        writer that had not yet matched the recorder's reader sent it nothing): sent again,
+        answered with the same action and reward, until it has. Later trials then reach it."""
+        return self.k == 0 and not self.recorder_receiving
 
     def _subscribers_needed(self) -> int:
         return self.min_subscribers + (1 if self.wait_for_recorder else 0)
@@ -311,10 +333,19 @@ class TargetPublisher(Node):
                 f"trial {self.k} sent again got reward {r!r}, it had {before!r}: a node did not "
                 "resume from the state that answered it; the run is not the same any more")
         self.rewards[self.k] = r
-        if self.log is not None:
-            self.log.rewarded(self.k, r)
-        self.k += 1
         self.waiting = False
+        if self._held_for_recorder():
+            return  # the timer sends it again, or goes on once the recorder has it all
+        self._advance()
+
+    def _advance(self) -> None:
+        """Trial k is rewarded: logged, and on to the next one."""
+        if self.log is not None:
+            self.log.rewarded(self.k, float(self.rewards[self.k]))
+        if self.sent_for_recorder and self.k == 0:
+            self.get_logger().info(f"the recorder has received trial 0 (sent again "
+                                   f"{self.sent_for_recorder} times for it): going on")
+        self.k += 1
         if self.deferred_start is not None:
             self._on_learner_start(self.deferred_start)
         tenth = self.trials // 10
@@ -438,6 +469,16 @@ class TargetPublisher(Node):
             elif self.k == self.trials and now - self.sent_at > self.timeout:
                 self.get_logger().warn("open loop: no more rewards coming; finishing")
                 self._finish()
+        elif not self.waiting and self.k == 0 and self.rewards[0] == self.rewards[0]:
+            if not self._held_for_recorder():
+                self._advance()
+            elif now - self.sent_at > RECORDER_RESEND_S:
+                if not self.sent_for_recorder:
+                    self.get_logger().info("trial 0 is rewarded; sent again until the recorder "
+                                           f"says on {TOPIC_RECORDER_RECEIVING} that it has "
+                                           "received each of its messages")
+                self.sent_for_recorder += 1
+                self._send(resend=False)
         elif self.waiting and now - self.sent_at > self.timeout:
             self.get_logger().warn(f"no reward for trial {self.k} in {self.timeout:g} s: "
                                    "re-sending it")

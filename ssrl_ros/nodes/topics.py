@@ -19,6 +19,10 @@ TOPIC_ACTION = "action"
 TOPIC_REWARD = "reward"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 TOPIC_RECORDER_READY = "recorder/ready"
+# Latched std_msgs/Bool, true once the recorder has written a message of every protocol topic:
+# matched is not receiving (a writer matches a reader on its own, up to seconds after the
+# reader has matched it), so the trial clock sends trial 0 again until then (docs/spec.md §5).
+TOPIC_RECORDER_RECEIVING = "recorder/receiving"
 # A learner's start and the trial clock's answer (docs/spec.md §4, a crash changes no result):
 # both sensor_msgs/TimeReference, latched. `learner/resumed`: header.stamp = when this learner
 # started (it names the start), time_ref = the stamp of the last trial its state has learned

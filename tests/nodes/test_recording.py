@@ -51,15 +51,6 @@ def record_run(d, recorder_in: str):
     return path, np.load(rewards)["rewards"]
 
 
-def missed_first(recorded: list[int], stamps: list[int]) -> int:
-    """How many of the run's first trials a recorder missed on a topic: a recorder can miss the
-    first messages of another process's writer, whose reader it matched (so it said ready)
-    before the writer knew the reader (docs/spec.md §5). A prefix, never a gap."""
-    first = stamps.index(min(recorded))
-    assert sorted(recorded) == stamps[first:]
-    return first
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     return record_run(tmp_path_factory.mktemp("rec"), "reward")  # bringup's default
@@ -74,28 +65,22 @@ def test_every_trial_recorded_once_in_protocol_order(recorded, recorder_in, tmp_
                                         ("/target", "/target_joints", "/action", "/reward")}
     for _schema, channel, message, msg in reader.iter_decoded_messages():
         if channel.topic in seen:
-            seen[channel.topic].setdefault(stamp(msg), []).append((message.publish_time, msg))
+            seen[channel.topic].setdefault(stamp(msg), []).append(
+                (message.publish_time, msg, message.data))
     stamps = sorted(seen["/target"])
     assert len(stamps) == TRIALS, {t: len(v) for t, v in seen.items()}
     for topic, by_stamp in seen.items():
-        if recorder_in != "compose" and topic in ("/action", "/reward"):
-            # another process's writer: its first messages can be missed (missed_first); from
-            # the first one on, nothing is, and the report counts what is missing
-            first = missed_first(list(by_stamp), stamps)
-            said = happenings(load_run(path))
-            what = topic.lstrip("/")
-            assert first == 0 or f"{first} of the {TRIALS} trials recorded without their " \
-                f"{what}" in said, said
-        else:
-            assert sorted(by_stamp) == stamps, topic
-        assert all(len(v) == 1 for v in by_stamp.values()), f"{topic}: a trial twice"
+        assert sorted(by_stamp) == stamps, topic  # from trial 0 on, in every layout
+        # trial 0 is sent again until the recorder has received each of its messages (a writer
+        # can match its reader late): the same bytes each time; every other trial once
+        assert len({data for _, _, data in by_stamp[stamps[0]]}) == 1, topic
+        assert all(len(v) == 1 for s, v in by_stamp.items() if s != stamps[0]), \
+            f"{topic}: a trial twice"
     for topic, by_stamp in seen.items():  # each topic's messages recorded in trial order
         times = [by_stamp[s][0][0] for s in stamps if s in by_stamp]
         assert times == sorted(times), topic
     data = prepare_run("21x3", TRIALS, 4, 0).dataset
     for k, s in enumerate(stamps):
-        if s not in seen["/action"] or s not in seen["/reward"]:
-            continue  # a first trial a recorder of its own missed (above)
         action = seen["/action"][s][0][1]
         reward = seen["/reward"][s][0][1]
         target = seen["/target"][s][0][1]
@@ -153,8 +138,7 @@ def test_the_learner_arm_on_tf_is_the_cores_kinematics_of_the_action(recorded):
             key = keys.pop()
             assert key not in tfs, "a trial's arms twice"
             tfs[key] = msg
-    assert len(targets) == TRIALS and sorted(tfs) == sorted(actions)
-    assert missed_first(list(actions), sorted(targets)) <= 5
+    assert len(tfs) == TRIALS and sorted(tfs) == sorted(actions) == sorted(targets)
     pad = [0.0] * (robot.dof - 3)  # 21x3: the wrist held at 0
     q_action = np.array([actions[k] + pad for k in sorted(tfs)])
     q_target = np.array([targets[k] + pad for k in sorted(tfs)])
@@ -193,8 +177,7 @@ def test_robot_description_and_bag_metadata(recorded):
     assert meta["message_count"] == summary.statistics.message_count == sum(counts.values())
     assert {t["topic_metadata"]["name"]: t["message_count"]
             for t in meta["topics_with_message_count"]} == counts
-    assert counts["/target"] == TRIALS and counts["/robot_description"] == 1
-    assert counts["/tf"] == counts["/action"] >= TRIALS - 5  # the first can be missed
+    assert counts["/tf"] == TRIALS <= counts["/reward"] and counts["/robot_description"] == 1
     assert meta["starting_time"]["nanoseconds_since_epoch"] == \
         summary.statistics.message_start_time
 
@@ -228,7 +211,7 @@ def test_rosbags_decodes_every_topic(recorded):
                 assert len(msg.transforms) == 16
     assert {"/target", "/target_joints", "/action", "/reward", "/diagnostics", "/tf",
             "/robot_description"} <= set(seen)
-    assert seen["/tf"] == seen["/action"] >= TRIALS - 5  # the first can be missed
+    assert seen["/tf"] == TRIALS
 
 
 def replay(path, out, *mode):
@@ -273,9 +256,7 @@ def test_report_on_one_and_two_recordings(recorded, tmp_path, capsys):
     assert "21x3" in md and "RSin (0)" in md and "mm" in md
     run = load_run(path)
     assert run.trials == TRIALS and np.array_equal(run.rewards, rewards) and run.kind == "21x3"
-    assert run.actions.shape == (TRIALS, 3)
-    missed = int(np.argmax(np.isfinite(run.actions).all(axis=1)))  # the first can be missed
-    assert missed <= 5 and np.isfinite(run.actions[missed:]).all()
+    assert run.actions.shape == (TRIALS, 3) and np.isfinite(run.actions).all()
     other = tmp_path / "copy.mcap"
     other.write_bytes(path.read_bytes())
     assert ssrl_main(["report", str(path), str(other), "--out", str(tmp_path / "two")]) == 0
