@@ -32,7 +32,7 @@ NODE = textwrap.dedent("""
             time.sleep(1.5)
             print("closed", flush=True)
 
-    sys.exit(run_node(SlowToClose))
+    sys.exit(run_node(SlowToClose, drain=sys.argv[1] == "drain"))
 """)
 
 
@@ -43,12 +43,16 @@ def _wait_for(proc: subprocess.Popen, lines: list[str], text: str, timeout: floa
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize("first, second, wait", [
-    (signal.SIGINT, signal.SIGTERM, True), (signal.SIGTERM, signal.SIGTERM, True),
-    (signal.SIGINT, signal.SIGINT, False)], ids=["SIGINT", "SIGTERM", "SIGINT-twice"])
-def test_signal_thread_joined_first_and_a_second_signal_only_reported(first, second, wait):
+@pytest.mark.parametrize("first, second, wait, drain", [
+    (signal.SIGINT, signal.SIGTERM, True, False), (signal.SIGTERM, signal.SIGTERM, True, False),
+    (signal.SIGINT, signal.SIGINT, False, False), (signal.SIGINT, signal.SIGTERM, True, True)],
+    ids=["SIGINT", "SIGTERM", "SIGINT-twice", "SIGINT-recorders-process"])
+def test_signal_thread_joined_first_and_a_second_signal_only_reported(first, second, wait,
+                                                                     drain):
+    """drain: as in a process with a recorder, where rclpy handles SIGTERM only."""
     env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-c", NODE], env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-c", NODE, "drain" if drain else "-"], env=env,
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")),
@@ -67,9 +71,10 @@ def test_signal_thread_joined_first_and_a_second_signal_only_reported(first, sec
         reader.join(5)
         text = "".join(lines)
         assert proc.returncode == 0, text
-        assert "closing; rclpy signal handlers NO" in text  # the thread is gone by then
+        assert "closing; rclpy signal handlers NO" in text, text  # the thread is gone by then
         assert "closed" in text  # the second signal did not cut close() short
         assert f"{second.name} while shutting down" in text
+        assert "Exception in" not in text  # a Ctrl-C is no callback's fatal error
     finally:
         if proc.poll() is None:
             proc.kill()
