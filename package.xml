@@ -37,6 +37,7 @@
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-scikit-posthocs-pip</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>ruff-pip</test_depend>

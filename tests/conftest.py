@@ -4,10 +4,12 @@ import os
 # tests.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-# Under pytest-xdist (make test runs two workers) each worker has a DDS domain of its own: the
-# nodes of two tests on one domain would read each other's topics. Domains stay <= 232 (the
-# highest whose Fast DDS ports fit), next to the one the suite was given.
+# A DDS domain of the suite's own (set here in pytest's main process, so that pytest-xdist's
+# workers inherit it), and under pytest-xdist (make test runs two workers) one per worker next
+# to it: the nodes of two tests on one domain would read each other's topics. Kept in 100-232
+# (232: the highest whose Fast DDS ports fit; 0, the default, is a developer's own graph).
+os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
-if _worker.startswith("gw") and "ROS_DOMAIN_ID" in os.environ:
-    os.environ["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + int(_worker[2:]))
-                                      % 233)
+if _worker.startswith("gw"):
+    _base = int(os.environ["ROS_DOMAIN_ID"])
+    os.environ["ROS_DOMAIN_ID"] = str(100 + (_base - 100 + int(_worker[2:])) % 133)

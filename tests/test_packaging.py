@@ -19,7 +19,7 @@ ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy",
           "pytest": "python3-pytest", "hypothesis": "python3-hypothesis", "ruff": "ruff-pip",
           "yourdfpy": "python3-yourdfpy-pip", "rosbags": "python3-rosbags-pip",
           "foxglove-sdk": "python3-foxglove-sdk-pip", "websockets": "python3-websockets",
-          "psutil": "python3-psutil"}
+          "psutil": "python3-psutil", "pytest-xdist": "python3-pytest-xdist"}
 
 
 def requirements(name: str) -> list[str]:

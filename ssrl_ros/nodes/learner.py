@@ -138,11 +138,12 @@ class Learner(Node):
         self.pending_msg: bytes | None = None
         self.answered: OrderedDict[int, bytes] = OrderedDict()  # learned trials, oldest first
         self.held = None  # a newer target waiting for the pending action's reward
-        # a target newer than the held one came: the clock does not wait for rewards (an open
-        # loop), so the pending action may be given up. In lockstep the clock only moves on with
-        # that reward in hand: the learner asks for it until it comes (a reward node restarted
-        # meanwhile scores it once the clock's re-send brings it the trial's target_joints).
-        self.overtaken = False
+        # a target newer than the held one has come: the clock does not wait for rewards (an
+        # open loop), so from then on a pending action may be given up. A lockstep clock never
+        # does that, and moves on only with the pending action's reward in hand: the learner
+        # asks for it until it comes (a reward node restarted meanwhile scores it once the
+        # clock's re-send brings it the trial's target_joints).
+        self.open_loop = False
         self.held_since = 0.0
         self.answered_resends = 0
         self.reward_requests = 0
@@ -250,7 +251,7 @@ class Learner(Node):
             if self.held is None:
                 self.held_since = time.monotonic()
             elif key != self.held[0]:
-                self.overtaken = True  # the clock goes on without our rewards: an open loop
+                self.open_loop = True  # the clock goes on without our rewards
             self.held = (key, pos, quat)
             return
         self._act(key, pos, quat)
@@ -343,14 +344,13 @@ class Learner(Node):
     def _release_held(self) -> None:
         if self.held is not None:
             held, self.held = self.held, None
-            self.overtaken = False
             self._act(*held)
 
     def _on_timer(self) -> None:
         if self.held is None:
             return
         waited = time.monotonic() - self.held_since
-        if waited > self.reward_wait and self.overtaken:
+        if waited > self.reward_wait and self.open_loop:
             self.dropped.drop("abandoned_action", "no reward came for the pending action before "
                               "a newer trial had waited reward_wait_s")
             self.pending_key = self.pending_msg = None

@@ -144,10 +144,11 @@ class Recorder(Node):
         self.pub_receiving = self.create_publisher(Bool, TOPIC_RECORDER_RECEIVING, READY_QOS,
                                                    event_callbacks=PUBLISHER_EVENTS)
         self.is_ready = False
-        self.receiving = False  # a message of every protocol topic written
+        # a message of every protocol topic written (at once if it records none)
+        self.receiving = not self.protocol_names
         self.last_message = time.time_ns()
         self.pub_ready.publish(Bool(data=False))
-        self.pub_receiving.publish(Bool(data=False))
+        self.pub_receiving.publish(Bool(data=self.receiving))
         self.create_timer(period, self._flush)
         self.create_timer(0.1, self._discover)
         self._discover()
@@ -267,6 +268,9 @@ class Recorder(Node):
     def _fail(self, exc: OSError) -> None:
         self.failed = True
         self.rec.abort()
+        if not self.receiving:  # nothing more will be written: the trial clock goes on
+            self.receiving = True
+            self.pub_receiving.publish(Bool(data=True))
         self.get_logger().error(f"recording stopped: cannot write {self.output} "
                                 f"({exc.strerror or exc}); {self.rec.messages} messages before "
                                 "the error are readable")

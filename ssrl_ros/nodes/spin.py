@@ -81,7 +81,7 @@ class ShutdownSignals(StopSignalHandler):
     `install()` before rclpy.init puts this object's handler under rclpy's (rclpy calls the
     handler it found, and puts it back when uninstalled), so no signal ever meets the default
     action. The first signal acts like Python's defaults (SIGINT: KeyboardInterrupt, raised
-    once the spin has ended if the nodes were spinning; SIGTERM
+    once the spin has ended if the nodes were spinning, and none if they are done; SIGTERM
     before rclpy's handler is up: exit 143) and leaves a running graph's SIGTERM to rclpy (its
     context shutdown ends the spin between callbacks). Every later signal is only reported, so
     that the shutdown finishes what it writes (SIGKILL stops it at once)."""
@@ -91,10 +91,12 @@ class ShutdownSignals(StopSignalHandler):
         self.rclpy_handles_sigterm = False
         self.stopping = False
         self._reported = False
-        # while the nodes spin, a SIGINT completes this instead of raising KeyboardInterrupt:
-        # raised, it would come inside a callback (the main thread runs Python only there),
-        # which the EventsExecutor logs as a fatal error of that callback
-        self.interrupted: Future | None = None
+        # while the nodes spin, a SIGINT sets `interrupted` instead of raising
+        # KeyboardInterrupt: raised, it would come inside a callback (the main thread runs
+        # Python only there), which the EventsExecutor logs as that callback's fatal error. A
+        # flag, not a future: a handler must take no lock its own thread may hold.
+        self.spinning = False
+        self.interrupted = False
 
     def handle(self, signum: int) -> None:
         if self.stopping:
@@ -105,8 +107,8 @@ class ShutdownSignals(StopSignalHandler):
             return
         self.stopping = True  # the first signal starts the shutdown; later ones are reported
         if signum == signal.SIGINT:
-            if self.interrupted is not None:
-                self.interrupted.set_result(signum)
+            if self.spinning:
+                self.interrupted = True  # the spin ends within SPIN_TIMEOUT_S
                 return
             raise KeyboardInterrupt
         if not self.rclpy_handles_sigterm:
@@ -177,11 +179,11 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         for node in nodes:
             executor.add_node(node)
         dones = [d for d in (getattr(n, "done", None) for n in nodes) if d is not None]
-        signals.interrupted = Future()
-        done = any_done([*dones, signals.interrupted])
-        while rclpy.ok() and not done.done():
+        done = any_done(dones)
+        signals.spinning = True
+        while rclpy.ok() and not done.done() and not signals.interrupted:
             spin_some(executor, done)
-        if signals.interrupted.done():
+        if signals.interrupted and not done.done():
             raise KeyboardInterrupt  # Ctrl-C while spinning, handled as one before it
         if dones:
             code = next((int(d.result() or 0) for d in dones if d.done()), 0)

@@ -473,10 +473,12 @@ class TargetPublisher(Node):
             if not self._held_for_recorder():
                 self._advance()
             elif now - self.sent_at > RECORDER_RESEND_S:
-                if not self.sent_for_recorder:
-                    self.get_logger().info("trial 0 is rewarded; sent again until the recorder "
-                                           f"says on {TOPIC_RECORDER_RECEIVING} that it has "
-                                           "received each of its messages")
+                if now - self._waiting_said >= 5.0:  # every 5 s while it lasts
+                    self._waiting_said = now
+                    self.get_logger().info(
+                        f"trial 0 is rewarded; sent again ({self.sent_for_recorder} times so "
+                        f"far) until the recorder says on {TOPIC_RECORDER_RECEIVING} that it "
+                        "has received each of its messages")
                 self.sent_for_recorder += 1
                 self._send(resend=False)
         elif self.waiting and now - self.sent_at > self.timeout:
