@@ -158,12 +158,13 @@ class Graph:
             self._interrupt(rest, timeout)
 
     def crashed(self) -> dict[str, str]:
-        """The processes that died of a signal other than SIGKILL (which stop() may send):
-        name -> the signal's name."""
+        """The processes that died of a signal other than the two stop() sends: SIGKILL, and
+        SIGINT (a node interrupted while still starting up, before its handler is installed,
+        dies of it by Python's default): name -> the signal's name."""
         out = {}
         for name, p in self.procs.items():
             code = p.returncode
-            if code is not None and code < 0 and -code != signal.SIGKILL:
+            if code is not None and code < 0 and -code not in (signal.SIGKILL, signal.SIGINT):
                 out[name] = signal.Signals(-code).name
         return out
 

@@ -80,10 +80,15 @@ def test_composed_graph_in_one_process_gives_the_same_run_and_recording(tmp_path
     logs = sorted(f.name for f in Path(re.search(r"logs in (\S+)", err).group(1)).iterdir()
                   if f.suffix == ".log")
     assert logs == ["target_publisher+learner+reward+recorder.log"]
-    counts: dict[str, int] = {}
-    for topic, _, _ in read_messages(tmp_path / "run.mcap"):
-        counts[topic] = counts.get(topic, 0) + 1
-    assert all(counts.get(t) == 400 for t in ("/target", "/target_joints", "/action", "/reward"))
+    stamps: dict[str, list[int]] = {}
+    for topic, _, msg in read_messages(tmp_path / "run.mcap"):
+        if topic in ("/target", "/target_joints", "/action", "/reward"):
+            stamps.setdefault(topic, []).append(msg.header.stamp.sec * 10**9
+                                                + msg.header.stamp.nanosec)
+    for topic, got in stamps.items():  # every trial; trial 0 maybe more than once (the hold
+        first = min(got)                # until the recorder receives, docs/spec.md §5)
+        assert len(set(got)) == 400 and len(got) - got.count(first) == 399, topic
+    assert len(stamps) == 4
 
 
 def test_bringup_stops_everything_when_a_node_crashes():
