@@ -24,7 +24,7 @@ def test_every_node_killed_and_restarted_at_random_trials(launch, probe, tmp_pat
     args = {"target_publisher": dict(trials=trials, seed=seed, rewards_out=str(out),
                                      progress_path=str(tmp_path / "progress.log"),
                                      reward_timeout_s=0.3, progress_period_s=0.05,
-                                     wait_for_recorder=True),
+                                     wait_for_recorder=True, max_rate_hz=400.0),
             "learner": dict(seed=seed, checkpoint_path=str(tmp_path / "learner.npz"),
                             checkpoint_every=100, diagnostics_period_s=0.2),
             "reward": dict(diagnostics_period_s=0.2),
@@ -34,8 +34,9 @@ def test_every_node_killed_and_restarted_at_random_trials(launch, probe, tmp_pat
     rng = random.Random(27)
     victims = [n for n in NODES for _ in range(5)]
     rng.shuffle(victims)
-    # the last kill leaves the run a few thousand trials: a restarted recorder receives only
-    # once the writers have discovered its readers (seconds here, docs/benchmarks.md)
+    # the last kill leaves the run 3 000 trials, at most 400 a second (unpaced, the graph runs
+    # ~900 here): >= 7.5 s, more than a restarted recorder takes to receive once the writers
+    # have discovered its readers (2-5 s here, docs/benchmarks.md)
     schedule = list(zip(sorted(rng.sample(range(300, trials - 3000), len(victims))), victims,
                         strict=True))
     killed = []
