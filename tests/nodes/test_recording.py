@@ -357,7 +357,8 @@ def test_recorder_killed_mid_chunk_continues_into_a_new_part(launch, probe, tmp_
     stamps = np.load(out)["stamps"].tolist()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncatedRecording)
-        first = [stamp(m) for _, _, m in read_messages(path, topics={"/target"})]
+        # one per stamp: trial 0 is sent again until the recorder receives
+        first = list(dict.fromkeys(stamp(m) for _, _, m in read_messages(path, topics={"/target"})))
         run = load_run(path)
     assert any("cut.mcap: truncated" in str(w.message) for w in caught)
     sent = sum(1 for s in stamps if s < killed)  # the probe saw trial 700 a little late
