@@ -62,8 +62,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 ## test: set up, lint, build with colcon, run the whole suite (what CI runs), in
-## $(TEST_WORKERS) pytest-xdist workers (each in a DDS domain of its own; 0: in this process)
-TEST_WORKERS ?= 2
+## $(TEST_WORKERS) pytest-xdist workers (each in a DDS domain of its own; 0: in this process).
+## Three on two cores: the graph tests wait on DDS and paced runs, and a third worker takes
+## that time (the suite on 2 cores, numba's cache warm: 2 workers 524 s, 3 506 s, 4 481 s)
+TEST_WORKERS ?= 3
 XDIST = -n $(TEST_WORKERS) --dist loadfile
 test: lint build
 	SSRL_INSTALL_BASE=install $(BIN)/python -m pytest -q $(XDIST) tests
@@ -75,14 +77,17 @@ test-quick: $(STAMP)
 	  "tests/nodes/test_graph.py::test_graph_equals_batch_engine[21x3]"
 
 ## test-oldest: the ROS-free tests with the oldest versions the requirements allow
-## (constraints-oldest.txt: those of ROS 2 Jazzy on Ubuntu 24.04), in a venv of their own
+## (constraints-oldest.txt: those of ROS 2 Jazzy on Ubuntu 24.04), in a venv of their own,
+## with numba's disk cache of their own (the sources' __pycache__ holds the main venv's under
+## the same file names: run beside `make test`, as CI does, each would overwrite the other's)
 test-oldest:
 	$(PYTHON) -m venv $(OLDEST)
 	$(OLDEST)/bin/python -m pip install --disable-pip-version-check -q -c constraints-oldest.txt \
 	  -r requirements.txt -r requirements-dev.txt 2>&1 | grep -v "^WARNING: Location" || true
 	$(OLDEST)/bin/python -c "import numpy, numba; print('oldest: numpy', numpy.__version__, \
 	  'numba', numba.__version__)"
-	PYTHONPATH=$(CURDIR) $(OLDEST)/bin/python -m pytest -q -p no:cacheprovider $(XDIST) \
+	PYTHONPATH=$(CURDIR) NUMBA_CACHE_DIR=$(abspath $(OLDEST))/numba-cache \
+	  $(OLDEST)/bin/python -m pytest -q -p no:cacheprovider $(XDIST) \
 	  tests/core tests/io tests/cli tests/report tests/sweep tests/benchmarks tests/test_packaging.py
 
 ## run: the main job: the three-node graph on $(KIND) with $(RULE), $(TRIALS) trials, recorded to runs/*.mcap

@@ -5,9 +5,10 @@ import os
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 # A DDS domain of the suite's own (set here in pytest's main process, so that pytest-xdist's
-# workers inherit it), and under pytest-xdist (make test runs two workers) one per worker next
-# to it: the nodes of two tests on one domain would read each other's topics. Kept in 100-232
-# (232: the highest whose Fast DDS ports fit; 0, the default, is a developer's own graph).
+# workers inherit it), and under pytest-xdist (make test runs TEST_WORKERS of them) one per
+# worker next to it: the nodes of two tests on one domain would read each other's topics. Kept
+# in 100-232 (232: the highest whose Fast DDS ports fit; 0, the default, is a developer's own
+# graph).
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "")
 if _worker.startswith("gw"):
