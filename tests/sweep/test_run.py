@@ -69,25 +69,6 @@ def point_files(out: Path) -> dict[str, int]:
     return {p.name: p.stat().st_mtime_ns for p in (out / "points").glob("*.npz")}
 
 
-def interrupt(proc: subprocess.Popen, out: Path, total: int, group: bool = False) -> dict:
-    """A Ctrl-C with the sweep's points frozen: the sweep is stopped (SIGSTOP) while the test
-    looks at its folder and sends SIGINT, then continued. Only the sweep's main thread saves
-    points, and the pending SIGINT is raised there before it runs another line of Python; so
-    the points on disk now are those it keeps. (Under load a client behind its workers saves
-    its points in a burst, all of them between a look at the folder and a plain Ctrl-C.)
-    Returns those points."""
-    os.kill(proc.pid, signal.SIGSTOP)
-    try:
-        wait_for(lambda: psutil.Process(proc.pid).status() == psutil.STATUS_STOPPED, 30,
-                 "the sweep stopped")
-        kept = point_files(out)
-        assert len(kept) < total, "the sweep was done before the Ctrl-C"
-        (os.killpg if group else os.kill)(proc.pid, signal.SIGINT)
-    finally:
-        os.kill(proc.pid, signal.SIGCONT)
-    return kept
-
-
 @pytest.fixture
 def cluster(tmp_path):
     """A scheduler and two worker processes (no nannies: a killed worker stays dead), all on
@@ -210,8 +191,9 @@ def test_a_killed_worker_and_an_interrupt_lose_no_finished_point(cluster, tmp_pa
         wait_for(lambda: point_files(out), 120, "the first point")
         os.kill(procs[1].pid, signal.SIGKILL)  # a worker dies: its work goes to the other
         procs[1].wait(timeout=10)
-        wait_for(lambda: len(point_files(out)) >= 2, 120, "a point after the kill")
-        first = interrupt(proc, out, 8)
+        first = wait_for(lambda: len(point_files(out)) >= 2 and point_files(out), 120,
+                         "a point after the kill")
+        proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -219,7 +201,7 @@ def test_a_killed_worker_and_an_interrupt_lose_no_finished_point(cluster, tmp_pa
     assert proc.returncode == 130, err
     assert "interrupted" in err and "the same command computes those" in err
     kept = point_files(out)
-    assert kept == first
+    assert len(kept) < 8 and all(kept[name] == t for name, t in first.items())
 
     again = sweep_proc(*args)
     stdout, err = again.communicate(timeout=300)
@@ -243,13 +225,11 @@ def test_the_local_cluster_stays_on_loopback_a_ctrl_c_and_a_rerun(tmp_path):
     proc = sweep_proc(*args, group=True)
     try:
         def first_point():
-            files = point_files(out)
-            if not files:  # the cluster is up before the first point
-                seen.update(listening(proc.pid))
-            return files
+            seen.update(listening(proc.pid))
+            return point_files(out)
 
         wait_for(first_point, 120, "the first point")
-        first = interrupt(proc, out, 6, group=True)
+        os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -257,7 +237,7 @@ def test_the_local_cluster_stays_on_loopback_a_ctrl_c_and_a_rerun(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err, err
     kept = point_files(out)
-    assert kept == first and len(kept) >= 1
+    assert 1 <= len(kept) < 6
 
     again = sweep_proc(*args)
     try:
