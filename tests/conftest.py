@@ -1,4 +1,10 @@
 import os
+import signal
+
+# Tests send Ctrl-C to the processes they start, as a terminal would; a suite started with SIGINT
+# ignored (e.g. as a script's background job) would pass that on to them, and none would stop.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Every process the suite starts stays on loopback DDS (docs/spec.md §4), even before the ROS
 # tests.
