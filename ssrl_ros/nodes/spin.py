@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -57,6 +58,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None,
 DRAIN_S = 0.2  # after a node is done, the other nodes of its process still spin this long
 QUIET_S = 0.2  # a recorder that has had no message this long has taken what was in flight
 DRAIN_MAX_S = 3.0
+# a reliable writer sends again what a reader has not acknowledged at its next heartbeat (every
+# 3 s in Fast DDS) and, destroyed, takes it with it: a done node waits for that, once
+ACKED_MAX_S = 2 * 3.0
 
 
 def _enable_faulthandler() -> None:
@@ -134,6 +138,18 @@ def drain_in_flight(executor, nodes: Sequence[Node]) -> None:
         executor.spin_once(timeout_sec=QUIET_S / 4)
 
 
+def wait_for_acks(nodes: Sequence[Node]) -> None:
+    """Until every reliable reader (a recorder that lagged under load) has acknowledged what the
+    nodes published, for at most ACKED_MAX_S: the last messages of a run that ends here."""
+    end = time.monotonic() + ACKED_MAX_S
+    for node in nodes:
+        for publisher in node.publishers:
+            left = end - time.monotonic()
+            if left <= 0.0:
+                return
+            publisher.wait_for_all_acked(Duration(seconds=left))
+
+
 def any_done(futures: Sequence[Future]) -> Future:
     """A future done when the first of `futures` is (never, if there is none)."""
     first = Future()
@@ -190,6 +206,8 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             end = time.monotonic() + (DRAIN_S if len(nodes) > 1 else 0.0)
             while rclpy.ok() and time.monotonic() < end:  # e.g. a composed recorder's last
                 executor.spin_once(timeout_sec=0.05)  # messages, published just before
+            if rclpy.ok():
+                wait_for_acks(nodes)
     except KeyboardInterrupt:
         code = 0
         if drain and executor is not None:
